@@ -1,0 +1,192 @@
+//! `isphr-batch`: run, plan, plot and inspect SPH parameter sweeps. Thin: parses arguments
+//! and calls the experiment layer. Errors print as `isphr-batch: …` and exit with status 2;
+//! a sweep in which any job failed exits with status 1.
+
+mod args;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+
+use args::{Cli, Command, RunArgs};
+use isphr::experiment::{figures, runner, spec, store};
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("isphr-batch: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Some(Command::Run(a)) => run(&a),
+        Some(Command::Plan { file }) => plan(&file),
+        Some(Command::Plot { results }) => plot(&results),
+        Some(Command::Status { results }) => status(&results),
+        Some(Command::Merge { results }) => merge(&results),
+        None => match cli.file {
+            Some(file) => run(&RunArgs { file, ..cli.run }),
+            None => bail!("no experiment file given (try `isphr-batch --help`)"),
+        },
+    }
+}
+
+fn default_threads() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let (i, n) = s.split_once('/').context("--shard takes I/N, e.g. 0/4")?;
+    let (i, n): (usize, usize) =
+        (i.trim().parse().context("--shard I")?, n.trim().parse().context("--shard N")?);
+    if n == 0 || i >= n {
+        bail!("--shard {i}/{n}: need 0 ≤ I < N");
+    }
+    Ok((i, n))
+}
+
+fn run(a: &RunArgs) -> Result<ExitCode> {
+    let exp = spec::load(&a.file)?;
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&exp.name));
+    let opts = runner::SweepOptions {
+        out: out.clone(),
+        threads: a.jobs.unwrap_or_else(default_threads).max(1),
+        force: a.force,
+        retry_failed: a.retry_failed,
+        quiet: a.quiet,
+        shard: a.shard.as_deref().map(parse_shard).transpose()?,
+    };
+    let report = runner::run_sweep(&exp, &opts)?;
+    if opts.shard.is_none() {
+        let records = figures::records_from_summary(&out)?;
+        let files = figures::render_all(&exp.figures, &records, &out)?;
+        if !a.quiet {
+            eprintln!("{} figures in {}", files.len(), out.join("figures").display());
+        }
+    }
+    if !a.quiet {
+        eprintln!(
+            "{}: {} jobs, {} run ok now, {} done before, {} failed; results in {}",
+            exp.name,
+            report.planned,
+            report.ran_ok,
+            report.skipped,
+            report.failed.len(),
+            out.display()
+        );
+    }
+    for (id, why) in &report.failed {
+        eprintln!("failed: {id}: {why}");
+    }
+    Ok(if report.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn plan(file: &Path) -> Result<ExitCode> {
+    let exp = spec::load(file)?;
+    let mut rows = vec![vec!["#".to_string(), "id".into(), "method".into(), "dt~".into(), "steps".into()]];
+    rows[0].extend(exp.axis_names.iter().filter(|a| *a != "dt").cloned());
+    for j in &exp.jobs {
+        let mut row = vec![
+            j.index.to_string(),
+            j.id.clone(),
+            j.method.clone(),
+            format!("{}", j.dt_tilde),
+            j.n_steps().to_string(),
+        ];
+        for a in exp.axis_names.iter().filter(|a| *a != "dt") {
+            let v = j
+                .axis_values
+                .iter()
+                .find(|(k, _)| k == a)
+                .map(|(_, v)| spec::canonical_text(v))
+                .unwrap_or_else(|| "-".into());
+            row.push(v);
+        }
+        rows.push(row);
+    }
+    let widths: Vec<usize> =
+        (0..rows[0].len()).map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0)).collect();
+    for r in &rows {
+        let line: Vec<String> = r.iter().zip(&widths).map(|(v, w)| format!("{v:<w$}")).collect();
+        println!("{}", line.join("  ").trim_end());
+    }
+    println!(
+        "{} jobs (case {}, t_end {})",
+        exp.jobs.len(),
+        exp.jobs.first().map(|j| j.case.as_str()).unwrap_or("-"),
+        exp.jobs.first().map(|j| j.t_end).unwrap_or(0.0)
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The results directory and its experiment, from a directory or a file inside it.
+fn results_dir(path: &Path) -> Result<(PathBuf, spec::Experiment)> {
+    let dir = if path.is_file() {
+        path.parent().unwrap_or(Path::new(".")).to_path_buf()
+    } else {
+        path.to_path_buf()
+    };
+    let file = dir.join("experiment.yaml");
+    if !file.exists() {
+        bail!("{}: not a results directory (no experiment.yaml)", dir.display());
+    }
+    let exp = spec::load(&file)?;
+    Ok((dir, exp))
+}
+
+fn plot(path: &Path) -> Result<ExitCode> {
+    let (dir, exp) = results_dir(path)?;
+    let records = figures::records_from_summary(&dir)?;
+    let files = figures::render_all(&exp.figures, &records, &dir)?;
+    for f in &files {
+        println!("{}", f.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn merge(path: &Path) -> Result<ExitCode> {
+    let (dir, exp) = results_dir(path)?;
+    let records = runner::merge(&exp, &dir)?;
+    println!(
+        "{}: summary of {} of {} jobs",
+        dir.join("summary.parquet").display(),
+        records.len(),
+        exp.jobs.len()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn status(path: &Path) -> Result<ExitCode> {
+    let (dir, exp) = results_dir(path)?;
+    let (mut ok, mut failed, mut pending) = (0, 0, 0);
+    for j in &exp.jobs {
+        let (state, why) = match store::read_job(&dir, &j.id) {
+            Ok(r) if r.status == "ok" && store::job_is_valid_ok(&dir, &j.id) => {
+                ok += 1;
+                ("done", format!("{:.1} s", r.wall_s))
+            }
+            Ok(r) if r.status == "ok" => {
+                pending += 1;
+                ("invalid", "results unreadable or incomplete; will rerun".to_string())
+            }
+            Ok(r) => {
+                failed += 1;
+                ("failed", r.reason)
+            }
+            Err(_) => {
+                pending += 1;
+                ("pending", String::new())
+            }
+        };
+        println!("{:<4} {:<24} {:<8} {}", j.index, j.id, state, why);
+    }
+    println!("{ok} done, {failed} failed, {pending} pending of {} jobs", exp.jobs.len());
+    Ok(ExitCode::SUCCESS)
+}

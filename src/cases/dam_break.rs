@@ -1,0 +1,204 @@
+//! Dam break in a tank, non-breaking (A) and breaking in a closed tank (B)
+//! (docs/method.md §12.1–12.2).
+//!
+//! A water column L × H (default 0.5 m × 1 m) at the left of a tank D wide (2 m) with a lid at
+//! 2H; M fluid particles on a cell-centred lattice, s = sqrt(L·H/M). Scalings: t~ = t·sqrt(g/H),
+//! front over L, column height over H, pressure over ρ0·g·H. Reference: Martin & Moyce (1952)
+//! front (T = 2·t~). Imports core and sibling cases only.
+
+use serde::{Deserialize, Serialize};
+
+use super::reference::{front_error, ReferenceSeries};
+use super::tank::{set_hydrostatic_pressure, FluidBlock, Tank, WallOffset};
+use super::{lattice_for, Case, CaseError, CaseSetup, Metric, Overlay};
+use crate::core::body_force::BodyForce;
+use crate::core::probes::{Probe, ProbeKind, Series};
+use crate::core::system::Physics;
+
+/// A pressure sensor on a wall.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSensor {
+    /// Column name in the results, e.g. `p1`.
+    pub name: String,
+    /// `left` or `right`.
+    pub wall: WallSide,
+    /// Height above the bottom over H.
+    pub height_over_h: f64,
+}
+
+/// Which vertical wall.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WallSide {
+    /// x = 0.
+    Left,
+    /// x = D.
+    Right,
+}
+
+/// Dam-break parameters; defaults are §12.1–12.2.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DamBreakParams {
+    /// Fluid particles M (800, 1250, 1800, 3200, 5000, 7200 in the paper).
+    #[serde(alias = "M")]
+    pub particles: usize,
+    /// Column width L (m).
+    pub column_width: f64,
+    /// Column height H (m).
+    pub column_height: f64,
+    /// Tank width D (m).
+    pub tank_width: f64,
+    /// Tank height (m); the lid sits here when `top_wall`.
+    pub tank_height: f64,
+    /// Closed tank.
+    pub top_wall: bool,
+    /// h/s.
+    pub h_over_s: f64,
+    /// Rows of dummy particles.
+    pub dummy_layers: usize,
+    /// Wall rows on the walls or half a spacing outside (§8.1).
+    pub wall_offset: WallOffset,
+    /// ρ0 (kg/m³).
+    pub rho0: f64,
+    /// g (m/s²).
+    pub g: f64,
+    /// ν (m²/s).
+    pub nu: f64,
+    /// Wall pressure sensors.
+    pub sensors: Vec<WallSensor>,
+}
+
+impl Default for DamBreakParams {
+    fn default() -> Self {
+        Self {
+            particles: 800,
+            column_width: 0.5,
+            column_height: 1.0,
+            tank_width: 2.0,
+            tank_height: 2.0,
+            top_wall: true,
+            h_over_s: 1.8,
+            dummy_layers: 2,
+            wall_offset: WallOffset::Auto,
+            rho0: 1000.0,
+            g: 9.81,
+            nu: 1e-6,
+            sensors: vec![
+                WallSensor { name: "p1".into(), wall: WallSide::Left, height_over_h: 0.1 },
+                WallSensor { name: "p2".into(), wall: WallSide::Right, height_over_h: 0.05 },
+            ],
+        }
+    }
+}
+
+/// The dam-break case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DamBreak {
+    /// Its parameters.
+    pub params: DamBreakParams,
+}
+
+impl DamBreak {
+    /// Probe column names.
+    pub const FRONT: &'static str = "x_front_over_l";
+    /// Column height at the left wall over H.
+    pub const HEIGHT: &'static str = "y_top_over_h";
+}
+
+impl Case for DamBreak {
+    fn name(&self) -> &'static str {
+        "dam_break"
+    }
+
+    fn setup(&self) -> Result<CaseSetup, CaseError> {
+        let q = &self.params;
+        for (field, v) in [
+            ("column_width", q.column_width),
+            ("column_height", q.column_height),
+            ("tank_width", q.tank_width),
+            ("tank_height", q.tank_height),
+            ("h_over_s", q.h_over_s),
+            ("rho0", q.rho0),
+            ("g", q.g),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(CaseError::Invalid {
+                    field: field.into(),
+                    reason: format!("must be positive, got {v}"),
+                });
+            }
+        }
+        if q.tank_width < q.column_width || q.tank_height < q.column_height {
+            return Err(CaseError::Invalid {
+                field: "tank_width".into(),
+                reason: "the column must fit in the tank".into(),
+            });
+        }
+        let (s, nx, ny) =
+            lattice_for(q.particles, q.column_width, q.column_height, &[q.tank_width, q.tank_height])?;
+        let tank = Tank {
+            width: q.tank_width,
+            height: q.tank_height,
+            top_wall: q.top_wall,
+            s,
+            dummy_layers: q.dummy_layers,
+            wall_offset: q.wall_offset,
+        };
+        let (mut particles, layout) = tank.build(&[FluidBlock { origin: [0.0, 0.0], nx, ny }], q.rho0);
+        let (l, h) = (q.column_width, q.column_height);
+        set_hydrostatic_pressure(&mut particles, q.rho0, q.g, |x| (x <= l).then_some(h));
+        let mut probes = vec![
+            Probe { name: Self::FRONT.into(), kind: ProbeKind::FrontX { x0: 0.0 }, scale: l },
+            Probe {
+                name: Self::HEIGHT.into(),
+                kind: ProbeKind::ColumnHeight { x_wall: 0.0, inward: 1.0, y0: 0.0 },
+                scale: h,
+            },
+        ];
+        for sensor in &q.sensors {
+            let wall = match sensor.wall {
+                WallSide::Left => layout.left_wall.clone(),
+                WallSide::Right => layout.right_wall.clone(),
+            };
+            probes.push(Probe {
+                name: sensor.name.clone(),
+                kind: ProbeKind::WallPressure { wall, y: sensor.height_over_h * h },
+                scale: q.rho0 * q.g * h,
+            });
+        }
+        Ok(CaseSetup {
+            particles,
+            s,
+            h_over_s: q.h_over_s,
+            physics: Physics { rho0: q.rho0, g: q.g, nu: q.nu, l_ref: h },
+            body_force: BodyForce::Constant([0.0, -q.g]),
+            domain: tank.domain(),
+            probes,
+        })
+    }
+
+    fn metrics(&self, series: &Series) -> Vec<Metric> {
+        let mut out = Vec::new();
+        if let Some(front) = series.column(Self::FRONT) {
+            let e = front_error(&series.t_tilde, front, &ReferenceSeries::martin_moyce_1952_front());
+            out.push(("front_error_martin_moyce".into(), e.mean_relative_error));
+            out.push(("front_error_points".into(), e.points_used as f64));
+            let e = front_error(&series.t_tilde, front, &ReferenceSeries::koshizuka_oka_1996_front());
+            out.push(("front_error_koshizuka_oka".into(), e.mean_relative_error));
+        }
+        out
+    }
+
+    fn overlays(&self) -> Vec<Overlay> {
+        [ReferenceSeries::martin_moyce_1952_front(), ReferenceSeries::koshizuka_oka_1996_front()]
+            .into_iter()
+            .map(|r| Overlay {
+                probe: Self::FRONT.into(),
+                label: r.citation.clone(),
+                points: r.x.iter().copied().zip(r.y.iter().copied()).collect(),
+            })
+            .collect()
+    }
+}

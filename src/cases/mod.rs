@@ -1,0 +1,97 @@
+//! Cases: geometry, body force, probes and references of each benchmark, and the metrics
+//! that turn probe series into error numbers (docs/method.md §12). Imports core only.
+
+pub mod dam_break;
+pub mod reference;
+pub mod still_water;
+pub mod tank;
+
+use crate::core::body_force::BodyForce;
+use crate::core::particles::Particles;
+use crate::core::probes::{Probe, Series};
+use crate::core::system::Physics;
+
+/// Everything a job needs from its case to start.
+#[derive(Debug, Clone)]
+pub struct CaseSetup {
+    /// Particles at t = 0, pressure set hydrostatically where there is water above.
+    pub particles: Particles,
+    /// Particle spacing s (m).
+    pub s: f64,
+    /// h / s.
+    pub h_over_s: f64,
+    /// Physical constants and the reference length of the time scaling.
+    pub physics: Physics,
+    /// g_eff(t).
+    pub body_force: BodyForce,
+    /// Box that fluid must stay in (m).
+    pub domain: ([f64; 2], [f64; 2]),
+    /// What to record.
+    pub probes: Vec<Probe>,
+}
+
+/// A named scalar result, e.g. an error against a reference.
+pub type Metric = (String, f64);
+
+/// A reference curve drawn beside a probe.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Overlay {
+    /// The probe (series column) it belongs to.
+    pub probe: String,
+    /// Legend text with the citation.
+    pub label: String,
+    /// Points (t~, value) in the probe's scaling.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A benchmark case.
+pub trait Case: Send + Sync {
+    /// Name used in experiment files.
+    fn name(&self) -> &'static str;
+    /// Build the initial state.
+    fn setup(&self) -> Result<CaseSetup, CaseError>;
+    /// Error numbers from a finished (or partial) probe series.
+    fn metrics(&self, series: &Series) -> Vec<Metric>;
+    /// Reference data for the figures.
+    fn overlays(&self) -> Vec<Overlay> {
+        Vec::new()
+    }
+}
+
+/// A case's parameters do not give a valid set-up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CaseError {
+    /// A particle count that no lattice gives.
+    #[error("{m} particles give no integer lattice for this geometry (nearest: {below}, {above})")]
+    NoLattice { m: usize, below: usize, above: usize },
+    /// Any other invalid parameter.
+    #[error("{field}: {reason}")]
+    Invalid { field: String, reason: String },
+}
+
+/// The lattice for `m` fluid particles in a `width × height` block whose walls sit at whole
+/// spacings `extents` (e.g. tank width and height): the spacing and cell counts, or the nearest
+/// valid counts below and above.
+pub fn lattice_for(
+    m: usize,
+    width: f64,
+    height: f64,
+    extents: &[f64],
+) -> Result<(f64, usize, usize), CaseError> {
+    let valid = |n: usize| -> Option<(f64, usize, usize)> {
+        let s = width / n as f64;
+        let ny = tank::whole_cells(height, s)?;
+        extents.iter().all(|&e| tank::whole_cells(e, s).is_some()).then_some((s, n, ny))
+    };
+    for n in 1..=4096 {
+        if let Some((s, nx, ny)) = valid(n) {
+            if nx * ny == m {
+                return Ok((s, nx, ny));
+            }
+        }
+    }
+    let counts: Vec<usize> = (1..=4096).filter_map(valid).map(|(_, nx, ny)| nx * ny).collect();
+    let below = counts.iter().copied().filter(|&c| c < m).max().unwrap_or(0);
+    let above = counts.iter().copied().filter(|&c| c > m).min().unwrap_or(0);
+    Err(CaseError::NoLattice { m, below, above })
+}

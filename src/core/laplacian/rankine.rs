@@ -1,0 +1,292 @@
+//! ISPH_R circle-mean operator, docs/method.md §6.4 (Eq. 33) and §6.5: the row
+//! A_IJ = (1/N_θ) Σ_k Φ_J(x_k) − Φ_J(x_I), x_k = x_I + R_I e_k, θ_k = 2π(k−1)/N_θ, with MLS shape functions
+//! (§6.3, mls.rs) and the MLS centre term (nodal δ_IJ as a debug option); read as a Laplacian it is
+//! (4/R_I²)(⟨p^h⟩_circle − p^h(x_I)). R_I = c_R · min(d_min,I, s). MLS candidates: I and its included
+//! neighbours in the list, which must have been built with a radius ≥ r_w + c_R s.
+
+use crate::core::mls::{Mls, MlsFit};
+use crate::core::neighbours::NeighbourList;
+
+/// Largest supported number of circle points.
+pub const MAX_N_THETA: usize = 64;
+
+/// Centre term p^h(x_I) of the circle-mean row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CentreTerm {
+    /// MLS value Σ_J Φ_J(x_I) p_J (default, as in the MLPG_R code).
+    #[default]
+    Mls,
+    /// Nodal value p_I (debug only; §6.4 explains why it is ~10× less accurate).
+    Nodal,
+}
+
+/// Settings of the ISPH_R row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RankineOptions {
+    /// MLS approximation used on the circle and at the centre.
+    pub mls: Mls,
+    /// Number of circle points N_θ (default 8).
+    pub n_theta: usize,
+    /// c_R in R_I = c_R min(d_min, s) (default 0.5).
+    pub c_r: f64,
+    /// Initial particle spacing s (m): the cap of d_min.
+    pub spacing: f64,
+    /// Centre term (default MLS).
+    pub centre: CentreTerm,
+}
+
+/// The ISPH_R operator over a particle set.
+#[derive(Debug, Clone)]
+pub struct RankineOperator<'a> {
+    /// Positions (m).
+    pub pos: &'a [[f64; 2]],
+    /// Neighbour lists (radius ≥ r_w + c_R s).
+    pub nbrs: &'a NeighbourList,
+    /// `include[j] == false` leaves j out of the MLS fits (e.g. dummy particles).
+    pub include: &'a [bool],
+    /// Settings.
+    pub opts: RankineOptions,
+    /// Unit directions e_k of the circle points.
+    dirs: [[f64; 2]; MAX_N_THETA],
+}
+
+impl<'a> RankineOperator<'a> {
+    /// Operator over `pos` with neighbour lists built with radius `list_radius` (m).
+    pub fn new(
+        pos: &'a [[f64; 2]],
+        nbrs: &'a NeighbourList,
+        include: &'a [bool],
+        list_radius: f64,
+        opts: RankineOptions,
+    ) -> Self {
+        assert!(opts.n_theta >= 1 && opts.n_theta <= MAX_N_THETA, "N_θ must be in 1..={MAX_N_THETA}");
+        assert!(opts.c_r > 0.0 && opts.spacing > 0.0);
+        assert!(
+            opts.mls.rw + opts.c_r * opts.spacing <= list_radius * (1.0 + 1e-12),
+            "neighbour list radius {list_radius} < r_w + c_R s: circle-point MLS would miss candidates"
+        );
+        assert!(pos.len() == include.len() && nbrs.len() == pos.len());
+        let mut dirs = [[0.0; 2]; MAX_N_THETA];
+        for (k, d) in dirs.iter_mut().take(opts.n_theta).enumerate() {
+            let theta = 2.0 * std::f64::consts::PI * k as f64 / opts.n_theta as f64;
+            *d = [theta.cos(), theta.sin()];
+        }
+        Self { pos, nbrs, include, opts, dirs }
+    }
+
+    /// R_I = c_R · min(d_min, s) (m), d_min over included neighbours at positive distance (s if none).
+    pub fn radius(&self, i: usize) -> f64 {
+        let xi = self.pos[i];
+        let mut d2min = self.opts.spacing * self.opts.spacing;
+        for &j in self.nbrs.of(i) {
+            if self.include[j as usize] {
+                let p = self.pos[j as usize];
+                let d2 = (p[0] - xi[0]).powi(2) + (p[1] - xi[1]).powi(2);
+                if d2 > 0.0 && d2 < d2min {
+                    d2min = d2;
+                }
+            }
+        }
+        self.opts.c_r * d2min.sqrt()
+    }
+
+    /// MLS candidates of particle i: i itself, then its included neighbours.
+    #[inline]
+    fn candidates(&self, i: usize) -> impl Iterator<Item = u32> + Clone + '_ {
+        let inc = self.include;
+        std::iter::once(i as u32).chain(self.nbrs.of(i).iter().copied().filter(move |&j| inc[j as usize]))
+    }
+
+    /// ⟨p^h⟩_circle − p^h(x_I) of `f` at particle i (units of f): Eq. (33) applied to a field.
+    pub fn circle_mean_minus_centre(&self, i: usize, f: &[f64]) -> f64 {
+        let r = self.radius(i);
+        self.circle_mean_minus_centre_at(i, r, f)
+    }
+
+    /// The circle-mean estimator (4/R_I²)(⟨p^h⟩_circle − p^h(x_I)) of ∇²f at i (units of f per m²).
+    pub fn rankine_laplacian(&self, i: usize, f: &[f64]) -> f64 {
+        let r = self.radius(i);
+        4.0 / (r * r) * self.circle_mean_minus_centre_at(i, r, f)
+    }
+
+    /// Append the Eq. (33) row A_IJ at i (dimensionless, diagonal first, exact zeros dropped); returns R_I.
+    pub fn rankine_circle_row(&self, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
+        let start = out.len();
+        out.extend(self.candidates(i).map(|j| (j, 0.0)));
+        let r = self.radius(i);
+        let xi = self.pos[i];
+        let inv_n = 1.0 / self.opts.n_theta as f64;
+        for e in &self.dirs[..self.opts.n_theta] {
+            let x = [xi[0] + r * e[0], xi[1] + r * e[1]];
+            let fit = self.opts.mls.for_each_shape(x, self.pos, self.candidates(i), |idx, _, phi| {
+                out[start + idx].1 += inv_n * phi;
+            });
+            if fit == MlsFit::Empty {
+                out[start].1 += inv_n;
+            }
+        }
+        let centre_nodal = match self.opts.centre {
+            CentreTerm::Nodal => true,
+            CentreTerm::Mls => {
+                let fit = self.opts.mls.for_each_shape(xi, self.pos, self.candidates(i), |idx, _, phi| {
+                    out[start + idx].1 -= phi;
+                });
+                fit == MlsFit::Empty
+            }
+        };
+        if centre_nodal {
+            out[start].1 -= 1.0;
+        }
+        let mut w = start + 1;
+        for r in start + 1..out.len() {
+            if out[r].1 != 0.0 {
+                out[w] = out[r];
+                w += 1;
+            }
+        }
+        out.truncate(w);
+        r
+    }
+
+    /// Append the row of the Laplacian estimator (4/R_I²) A_IJ at i (1/m², diagonal first).
+    pub fn rankine_laplacian_row(&self, i: usize, out: &mut Vec<(u32, f64)>) {
+        let start = out.len();
+        let r = self.rankine_circle_row(i, out);
+        let scale = 4.0 / (r * r);
+        for e in &mut out[start..] {
+            e.1 *= scale;
+        }
+    }
+
+    fn circle_mean_minus_centre_at(&self, i: usize, r: f64, f: &[f64]) -> f64 {
+        let xi = self.pos[i];
+        let mut mean = 0.0;
+        for e in &self.dirs[..self.opts.n_theta] {
+            let x = [xi[0] + r * e[0], xi[1] + r * e[1]];
+            let mut v = 0.0;
+            let fit = self
+                .opts
+                .mls
+                .for_each_shape(x, self.pos, self.candidates(i), |_, j, phi| v += phi * f[j as usize]);
+            mean += if fit == MlsFit::Empty { f[i] } else { v };
+        }
+        mean /= self.opts.n_theta as f64;
+        let centre = match self.opts.centre {
+            CentreTerm::Nodal => f[i],
+            CentreTerm::Mls => {
+                let mut v = 0.0;
+                let fit = self
+                    .opts
+                    .mls
+                    .for_each_shape(xi, self.pos, self.candidates(i), |_, j, phi| v += phi * f[j as usize]);
+                if fit == MlsFit::Empty {
+                    f[i]
+                } else {
+                    v
+                }
+            }
+        };
+        mean - centre
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support::{assert_diagonal_once, Cloud};
+    use super::*;
+    use crate::core::mls::{MlsBasis, MlsWeight};
+
+    fn settings(s: f64) -> Vec<RankineOptions> {
+        let mut v = Vec::new();
+        for basis in [MlsBasis::Linear, MlsBasis::Quadratic] {
+            for weight in [MlsWeight::Quartic, MlsWeight::Gaussian] {
+                for centre in [CentreTerm::Mls, CentreTerm::Nodal] {
+                    for n_theta in [4, 8, 16] {
+                        let mls = Mls::new(basis, weight, 2.5 * s);
+                        v.push(RankineOptions { mls, n_theta, c_r: 0.5, spacing: s, centre });
+                    }
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    #[allow(clippy::needless_range_loop)]
+    fn rows_sum_to_zero_equal_apply_and_reproduce_linear_fields() {
+        let cloud = Cloud::new(30, 1.2, 31);
+        let s = cloud.s;
+        let lin: Vec<f64> = cloud.pos.iter().map(|p| 1.3 - 2.0 * p[0] + 0.7 * p[1]).collect();
+        let wavy: Vec<f64> = cloud.pos.iter().map(|p| (4.0 * p[0]).sin() + (3.0 * p[1]).cos()).collect();
+        let mut row = Vec::new();
+        let (mut worst_sum, mut worst_lin) = ([0.0f64; 2], [0.0f64; 2]);
+        let mut interior = vec![false; cloud.pos.len()];
+        cloud.interior().for_each(|i| interior[i] = true);
+        for opts in settings(s) {
+            let op =
+                RankineOperator::new(&cloud.pos, &cloud.nbrs, &cloud.include, cloud.kernel.support(), opts);
+            for i in 0..cloud.pos.len() {
+                row.clear();
+                let r = op.rankine_circle_row(i, &mut row);
+                assert_diagonal_once(i, &row);
+                assert!(r > 0.0 && r <= 0.5 * s * (1.0 + 1e-15));
+                let sum: f64 = row.iter().map(|e| e.1).sum();
+                // Σ_J Φ_J = 1 at every point (partition of unity), so the row sums to 0 up to the round-off
+                // of the MLS solve, ~ε·cond(A): cond(A) ≲ 1e2 for the 3×3 basis, but the 6×6 quadratic one
+                // reaches ~1e5 on the one-sided stencils at the cloud's edges (measured max printed below).
+                let bound = if opts.mls.basis == MlsBasis::Linear { 1e-13 } else { 1e-10 };
+                worst_sum[(opts.mls.basis == MlsBasis::Quadratic) as usize] =
+                    worst_sum[(opts.mls.basis == MlsBasis::Quadratic) as usize].max(sum.abs());
+                assert!(sum.abs() < bound, "{opts:?} i = {i}: row sum {sum}");
+                // row vs apply: the apply form sums Φ_J f_J at each point (|Φ| = O(1), |f| ≤ 2) and then
+                // cancels mean against centre, so its round-off is ~1e-16 · Σ|Φ f| ≲ 1e-14 absolute; the row
+                // entries themselves are small (O(R²/r_w²)), so the check is absolute, 1e-13.
+                let diff = op.circle_mean_minus_centre(i, &wavy)
+                    - row.iter().map(|&(j, c)| c * wavy[j as usize]).sum::<f64>();
+                assert!(diff.abs() < 1e-13, "{opts:?} i = {i}: row vs apply {diff}");
+                if opts.centre == CentreTerm::Mls && interior[i] {
+                    // both bases reproduce linear f at every point, so ⟨p^h⟩ − p^h(x_I) = 0 up to the
+                    // MLS round-off ε·cond(A)·|f| (|f| = O(3)); same bounds as the row sums above, ×10.
+                    // Only particles ≥ 2h from the edge: nearer, a circle point outside the cloud can have
+                    // fewer than 7 neighbours within r_w and fall back to Shepard (not linear-exact), by design.
+                    let e = op.circle_mean_minus_centre(i, &lin).abs();
+                    worst_lin[(opts.mls.basis == MlsBasis::Quadratic) as usize] =
+                        worst_lin[(opts.mls.basis == MlsBasis::Quadratic) as usize].max(e);
+                    assert!(e < 10.0 * bound, "{opts:?} i = {i}: linear field {e}");
+                }
+            }
+            // Laplacian-scaled row: 4/R² times the circle row; the same 1e-13 absolute bound times 4/R²
+            for i in [100, 465] {
+                row.clear();
+                op.rankine_laplacian_row(i, &mut row);
+                let r = op.radius(i);
+                let diff = op.rankine_laplacian(i, &wavy)
+                    - row.iter().map(|&(j, c)| c * wavy[j as usize]).sum::<f64>();
+                assert!(diff.abs() < 1e-13 * 4.0 / (r * r), "i = {i}: {diff}");
+            }
+        }
+        println!("max |row sum|: linear MLS {:.1e}, quadratic MLS {:.1e}", worst_sum[0], worst_sum[1]);
+        println!(
+            "max linear-field residual: linear MLS {:.1e}, quadratic MLS {:.1e}",
+            worst_lin[0], worst_lin[1]
+        );
+    }
+
+    #[test]
+    fn quadratic_mls_is_exact_for_quadratic_fields() {
+        // with the 6-term basis p^h = p for quadratics, and the 8-point circle mean of (x−x_I)ᵀH(x−x_I)/2
+        // is exactly R²·trH/4, so (4/R²)(⟨p⟩ − p_I) = tr H = 6. Round-off: p^h carries ~1e-14 (6×6 solve,
+        // |f| = O(5)); 4/R² reaches ~1e6 when d_min ≈ 0.1 s at k = 1.2 (R ≈ 0.05 s, s = 1/30), so 1e-6.
+        let cloud = Cloud::new(30, 1.2, 12);
+        let s = cloud.s;
+        let f: Vec<f64> =
+            cloud.pos.iter().map(|p| 2.0 * p[0] * p[0] - p[0] * p[1] + p[1] * p[1] + p[0]).collect();
+        let mls = Mls::new(MlsBasis::Quadratic, MlsWeight::Quartic, 2.5 * s);
+        let opts = RankineOptions { mls, n_theta: 8, c_r: 0.5, spacing: s, centre: CentreTerm::Mls };
+        let op = RankineOperator::new(&cloud.pos, &cloud.nbrs, &cloud.include, cloud.kernel.support(), opts);
+        for i in cloud.interior() {
+            let l = op.rankine_laplacian(i, &f);
+            assert!((l - 6.0).abs() < 1e-6, "i = {i}: {l}");
+        }
+    }
+}

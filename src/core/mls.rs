@@ -1,0 +1,394 @@
+//! Moving-least-squares (MLS) shape functions at an arbitrary point x (docs/method.md §6.3).
+//!
+//! p^h(x) = Σ_J Φ_J(x) p_J, Φ_J = w_J e₁ᵀ A⁻¹ P_J, A = Σ_J w_J P_J P_Jᵀ, with the basis centred and scaled
+//! at x: P_J = [1, ξ, ζ, ξ², ξζ, ζ²], (ξ, ζ) = (x_J − x)/r_w (linear basis: the first 3 terms). Weights
+//! vanish for d ≥ r_w. Shepard fallback Φ_J = w_J/Σw for fewer than (terms + 1) neighbours or a near-singular
+//! A (Hadamard ratio det A/Π A_kk < 1e-12). No heap allocation per evaluation; dense algebra on stack arrays.
+
+use crate::core::neighbours::CellGrid;
+
+/// Smallest accepted Hadamard ratio det A / Π_k A_kk (∈ (0, 1]) before falling back to Shepard.
+pub const MIN_HADAMARD_RATIO: f64 = 1e-12;
+
+/// Polynomial basis of the MLS fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MlsBasis {
+    /// [1, ξ, ζ]: the paper's choice (reproduces linear fields).
+    Linear,
+    /// [1, ξ, ζ, ξ², ξζ, ζ²]: extension beyond the paper (reproduces quadratic fields).
+    Quadratic,
+}
+
+impl MlsBasis {
+    /// Number of basis terms (3 or 6).
+    pub fn terms(self) -> usize {
+        match self {
+            MlsBasis::Linear => 3,
+            MlsBasis::Quadratic => 6,
+        }
+    }
+}
+
+/// Radial MLS weight w(d), zero for d ≥ r_w.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MlsWeight {
+    /// Quartic spline 1 − 6q² + 8q³ − 3q⁴ = (1 − q)³(1 + 3q), q = d/r_w.
+    Quartic,
+    /// Ma's Gaussian (e^{−(d/c)²} − e^{−(r_w/c)²}) / (1 − e^{−(r_w/c)²}) with c = r_w.
+    Gaussian,
+}
+
+/// Which fit produced the shape functions of one evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MlsFit {
+    /// Full MLS with the requested basis.
+    Full,
+    /// Shepard interpolation w_J/Σw (too few neighbours or near-singular moment matrix).
+    Shepard,
+    /// No candidate within r_w: no shape function was produced (callers use Φ_I = 1 for the owner I).
+    Empty,
+}
+
+/// Quartic spline weight 1 − 6q² + 8q³ − 3q⁴ for q ∈ [0, 1), zero for q ≥ 1 (dimensionless).
+#[inline]
+pub fn quartic_spline(q: f64) -> f64 {
+    if q < 1.0 {
+        let q2 = q * q;
+        1.0 - 6.0 * q2 + 8.0 * q2 * q - 3.0 * q2 * q2
+    } else {
+        0.0
+    }
+}
+
+/// MLS approximation settings: basis, weight and support radius r_w (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mls {
+    /// Polynomial basis.
+    pub basis: MlsBasis,
+    /// Weight function.
+    pub weight: MlsWeight,
+    /// Support radius r_w (m); also the basis scale.
+    pub rw: f64,
+    /// e^{−(r_w/c)²} with c = r_w, i.e. e^{−1} (cached for the Gaussian).
+    gauss_tail: f64,
+}
+
+impl Mls {
+    /// MLS with the given basis, weight and support radius `rw` (m).
+    pub fn new(basis: MlsBasis, weight: MlsWeight, rw: f64) -> Self {
+        assert!(rw > 0.0 && rw.is_finite(), "MLS support radius must be positive");
+        Self { basis, weight, rw, gauss_tail: (-1.0f64).exp() }
+    }
+
+    /// Weight w(d) for a distance d (m); zero for d ≥ r_w.
+    #[inline]
+    pub fn weight_at(&self, d: f64) -> f64 {
+        let q = d / self.rw;
+        if q >= 1.0 {
+            return 0.0;
+        }
+        match self.weight {
+            MlsWeight::Quartic => quartic_spline(q),
+            MlsWeight::Gaussian => ((-q * q).exp() - self.gauss_tail) / (1.0 - self.gauss_tail),
+        }
+    }
+
+    /// Call `f(idx, j, Φ_j(x))` for every candidate j (at position `idx` of the candidate sequence) with a
+    /// nonzero weight, i.e. closer than r_w to `x`. `candidates` is iterated twice (moment matrix, then
+    /// shape functions), so it must be cheap to clone. Returns the fit that was used.
+    pub fn for_each_shape<C, F>(&self, x: [f64; 2], pos: &[[f64; 2]], candidates: C, f: F) -> MlsFit
+    where
+        C: IntoIterator<Item = u32> + Clone,
+        F: FnMut(usize, u32, f64),
+    {
+        match self.basis {
+            MlsBasis::Linear => self.for_each_shape_n::<3, C, F>(x, pos, candidates, f),
+            MlsBasis::Quadratic => self.for_each_shape_n::<6, C, F>(x, pos, candidates, f),
+        }
+    }
+
+    /// Push (j, Φ_j(x)) for every candidate with a nonzero weight into `out` (appending).
+    pub fn shape_functions<C>(
+        &self,
+        x: [f64; 2],
+        pos: &[[f64; 2]],
+        candidates: C,
+        out: &mut Vec<(u32, f64)>,
+    ) -> MlsFit
+    where
+        C: IntoIterator<Item = u32> + Clone,
+    {
+        self.for_each_shape(x, pos, candidates, |_, j, phi| out.push((j, phi)))
+    }
+
+    /// Push (j, Φ_j(x)) using the particles of `grid` within r_w of `x` as candidates (the grid must have
+    /// been built on `pos` with cell side ≥ r_w). Particles with `include[j] == false` are left out.
+    /// `scratch` holds the candidate list and is reused between calls.
+    pub fn shape_functions_near(
+        &self,
+        grid: &CellGrid,
+        pos: &[[f64; 2]],
+        include: Option<&[bool]>,
+        x: [f64; 2],
+        scratch: &mut Vec<u32>,
+        out: &mut Vec<(u32, f64)>,
+    ) -> MlsFit {
+        assert!(grid.cell_size() >= self.rw * (1.0 - 1e-12), "grid cell smaller than the MLS support");
+        grid.query_point(pos, x, self.rw, scratch);
+        if let Some(inc) = include {
+            scratch.retain(|&j| inc[j as usize]);
+        }
+        self.shape_functions(x, pos, scratch.iter().copied(), out)
+    }
+
+    /// p^h(x) = Σ_J Φ_J(x) f_J over the candidates; NaN when no candidate lies within r_w.
+    pub fn interpolate<C>(&self, x: [f64; 2], pos: &[[f64; 2]], candidates: C, f: &[f64]) -> f64
+    where
+        C: IntoIterator<Item = u32> + Clone,
+    {
+        let mut v = 0.0;
+        match self.for_each_shape(x, pos, candidates, |_, j, phi| v += phi * f[j as usize]) {
+            MlsFit::Empty => f64::NAN,
+            _ => v,
+        }
+    }
+
+    /// Weight and basis vector of candidate j at `x`, or None outside the support.
+    #[inline]
+    fn weighted_basis<const N: usize>(&self, x: [f64; 2], pj: [f64; 2]) -> Option<(f64, [f64; N])> {
+        let dx = pj[0] - x[0];
+        let dy = pj[1] - x[1];
+        let d = (dx * dx + dy * dy).sqrt();
+        let w = self.weight_at(d);
+        if w <= 0.0 {
+            return None;
+        }
+        let (xi, zeta) = (dx / self.rw, dy / self.rw);
+        let full = [1.0, xi, zeta, xi * xi, xi * zeta, zeta * zeta];
+        let mut p = [0.0; N];
+        p.copy_from_slice(&full[..N]);
+        Some((w, p))
+    }
+
+    fn for_each_shape_n<const N: usize, C, F>(
+        &self,
+        x: [f64; 2],
+        pos: &[[f64; 2]],
+        candidates: C,
+        mut f: F,
+    ) -> MlsFit
+    where
+        C: IntoIterator<Item = u32> + Clone,
+        F: FnMut(usize, u32, f64),
+    {
+        let mut a = [[0.0; N]; N];
+        let mut count = 0usize;
+        let mut wsum = 0.0;
+        for j in candidates.clone() {
+            if let Some((w, p)) = self.weighted_basis::<N>(x, pos[j as usize]) {
+                count += 1;
+                wsum += w;
+                for r in 0..N {
+                    let wp = w * p[r];
+                    for c in r..N {
+                        a[r][c] += wp * p[c];
+                    }
+                }
+            }
+        }
+        if count == 0 {
+            return MlsFit::Empty;
+        }
+        if count > N {
+            if let Some(coef) = cholesky_solve_e1(&a) {
+                for (idx, j) in candidates.into_iter().enumerate() {
+                    if let Some((w, p)) = self.weighted_basis::<N>(x, pos[j as usize]) {
+                        let mut cp = 0.0;
+                        for r in 0..N {
+                            cp += coef[r] * p[r];
+                        }
+                        f(idx, j, w * cp);
+                    }
+                }
+                return MlsFit::Full;
+            }
+        }
+        let inv = 1.0 / wsum;
+        for (idx, j) in candidates.into_iter().enumerate() {
+            if let Some((w, _)) = self.weighted_basis::<N>(x, pos[j as usize]) {
+                f(idx, j, w * inv);
+            }
+        }
+        MlsFit::Shepard
+    }
+}
+
+/// Solve A c = e₁ for a symmetric positive definite A given by its upper triangle (a[r][c], c ≥ r), by
+/// Cholesky. None when a pivot is not positive or det A / Π A_kk < MIN_HADAMARD_RATIO.
+#[allow(clippy::needless_range_loop)]
+fn cholesky_solve_e1<const N: usize>(a: &[[f64; N]; N]) -> Option<[f64; N]> {
+    let mut l = [[0.0; N]; N];
+    let mut hadamard = 1.0;
+    for k in 0..N {
+        let akk = a[k][k];
+        let mut d = akk;
+        for m in 0..k {
+            d -= l[k][m] * l[k][m];
+        }
+        if !(akk > 0.0 && d > 0.0) {
+            return None;
+        }
+        hadamard *= d / akk;
+        let lkk = d.sqrt();
+        l[k][k] = lkk;
+        for r in k + 1..N {
+            let mut s = a[k][r];
+            for m in 0..k {
+                s -= l[r][m] * l[k][m];
+            }
+            l[r][k] = s / lkk;
+        }
+    }
+    if hadamard < MIN_HADAMARD_RATIO {
+        return None;
+    }
+    let mut y = [0.0; N];
+    for r in 0..N {
+        let mut s = if r == 0 { 1.0 } else { 0.0 };
+        for m in 0..r {
+            s -= l[r][m] * y[m];
+        }
+        y[r] = s / l[r][r];
+    }
+    let mut c = [0.0; N];
+    for r in (0..N).rev() {
+        let mut s = y[r];
+        for m in r + 1..N {
+            s -= l[m][r] * c[m];
+        }
+        c[r] = s / l[r][r];
+    }
+    Some(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::neighbours::NeighbourList;
+    use crate::core::rng::SplitMix64;
+
+    /// Disordered lattice on [0,1]² with spacing s = 0.05, displaced by k·s·(U − 0.5), k = 1.2.
+    fn disordered(seed: u64) -> (Vec<[f64; 2]>, f64) {
+        let s = 0.05;
+        let mut rng = SplitMix64::new(seed);
+        let mut pos = Vec::new();
+        for iy in 0..20 {
+            for ix in 0..20 {
+                let ux = rng.next_f64();
+                let uy = rng.next_f64();
+                pos.push([
+                    (ix as f64 + 0.5 + 1.2 * (ux - 0.5)) * s,
+                    (iy as f64 + 0.5 + 1.2 * (uy - 0.5)) * s,
+                ]);
+            }
+        }
+        (pos, s)
+    }
+
+    fn all_settings(s: f64) -> Vec<Mls> {
+        let mut v = Vec::new();
+        for basis in [MlsBasis::Linear, MlsBasis::Quadratic] {
+            for weight in [MlsWeight::Quartic, MlsWeight::Gaussian] {
+                v.push(Mls::new(basis, weight, 2.5 * s));
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn quartic_weight_values() {
+        assert_eq!(quartic_spline(0.0), 1.0);
+        assert_eq!(quartic_spline(1.0), 0.0);
+        // (1 − q)³(1 + 3q) at q = 0.5: 0.125 · 2.5; exact in binary arithmetic up to one rounding.
+        assert!((quartic_spline(0.5) - 0.3125).abs() < 1e-15);
+        let m = Mls::new(MlsBasis::Linear, MlsWeight::Gaussian, 2.0);
+        assert!((m.weight_at(0.0) - 1.0).abs() < 1e-15);
+        assert!(m.weight_at(2.0 * (1.0 - 1e-9)) < 1e-8 && m.weight_at(2.0) == 0.0);
+    }
+
+    #[test]
+    fn linear_and_quadratic_reproduction_and_partition_of_unity() {
+        let (pos, s) = disordered(3);
+        let mut grid = CellGrid::new([0.0, 0.0], [1.0, 1.0], 2.5 * s);
+        let mut list = NeighbourList::default();
+        grid.build(&pos, 2.5 * s, &mut list);
+        let lin: Vec<f64> = pos.iter().map(|p| 0.3 - 1.7 * p[0] + 2.9 * p[1]).collect();
+        let quad: Vec<f64> = pos
+            .iter()
+            .map(|p| {
+                0.3 - 1.7 * p[0] + 2.9 * p[1] + 4.0 * p[0] * p[0] - 3.0 * p[0] * p[1] + 5.0 * p[1] * p[1]
+            })
+            .collect();
+        let mut rng = SplitMix64::new(99);
+        let (mut scratch, mut out) = (Vec::new(), Vec::new());
+        for m in all_settings(s) {
+            let mut full = 0;
+            for _ in 0..200 {
+                // interior points, so the fit has a full neighbourhood (~20 neighbours within 2.5 s)
+                let x = [0.2 + 0.6 * rng.next_f64(), 0.2 + 0.6 * rng.next_f64()];
+                out.clear();
+                let fit = m.shape_functions_near(&grid, &pos, None, x, &mut scratch, &mut out);
+                if fit == MlsFit::Full {
+                    full += 1;
+                }
+                let sum: f64 = out.iter().map(|e| e.1).sum();
+                // Σ Φ = 1 holds by construction; values are O(1), so 1e-12 is a few hundred ulps.
+                assert!((sum - 1.0).abs() < 1e-12, "partition of unity {sum}");
+                let v_lin: f64 = out.iter().map(|&(j, phi)| phi * lin[j as usize]).sum();
+                let e_lin = 0.3 - 1.7 * x[0] + 2.9 * x[1];
+                // field values O(3); the 3×3 or 6×6 solve is well conditioned (scaled basis): 1e-10 asked.
+                assert!((v_lin - e_lin).abs() < 1e-10, "{m:?}: linear {v_lin} vs {e_lin}");
+                if m.basis == MlsBasis::Quadratic {
+                    let v_q: f64 = out.iter().map(|&(j, phi)| phi * quad[j as usize]).sum();
+                    let e_q = 0.3 - 1.7 * x[0] + 2.9 * x[1] + 4.0 * x[0] * x[0] - 3.0 * x[0] * x[1]
+                        + 5.0 * x[1] * x[1];
+                    // 6×6 solve, Hadamard ratio ~1e-3 here: 1e-9 (asked) leaves ample room for round-off.
+                    assert!((v_q - e_q).abs() < 1e-9, "{m:?}: quadratic {v_q} vs {e_q}");
+                }
+            }
+            // every interior evaluation must use the full fit, else the test above proves only Shepard
+            assert_eq!(full, 200, "{m:?}");
+        }
+    }
+
+    #[test]
+    fn linear_basis_does_not_reproduce_quadratics() {
+        // guards against the quadratic test passing trivially: linear MLS must miss x² by O(r_w²)
+        let (pos, s) = disordered(5);
+        let m = Mls::new(MlsBasis::Linear, MlsWeight::Quartic, 2.5 * s);
+        let f: Vec<f64> = pos.iter().map(|p| p[0] * p[0]).collect();
+        let x = [0.5, 0.5];
+        let v = m.interpolate(x, &pos, 0..pos.len() as u32, &f);
+        assert!((v - 0.25).abs() > 1e-2 * (2.5 * s) * (2.5 * s), "error {}", v - 0.25);
+    }
+
+    #[test]
+    fn shepard_fallback_and_empty() {
+        let pos = [[0.0, 0.0], [0.1, 0.0], [0.0, 0.1], [5.0, 5.0]];
+        let m = Mls::new(MlsBasis::Linear, MlsWeight::Quartic, 0.5);
+        let mut out = Vec::new();
+        // 3 neighbours within r_w < 3 + 1 → Shepard; weights proportional to w(d)
+        let fit = m.shape_functions([0.02, 0.03], &pos, 0..4u32, &mut out);
+        assert_eq!(fit, MlsFit::Shepard);
+        assert_eq!(out.len(), 3);
+        let sum: f64 = out.iter().map(|e| e.1).sum();
+        assert!((sum - 1.0).abs() < 1e-15);
+        // collinear neighbours: 5 points on a line make A singular → Shepard
+        let line: Vec<[f64; 2]> = (0..5).map(|i| [0.05 * i as f64, 0.0]).collect();
+        out.clear();
+        assert_eq!(m.shape_functions([0.1, 0.0], &line, 0..5u32, &mut out), MlsFit::Shepard);
+        out.clear();
+        assert_eq!(m.shape_functions([2.0, 2.0], &pos, 0..4u32, &mut out), MlsFit::Empty);
+        assert!(out.is_empty());
+    }
+}

@@ -1,0 +1,326 @@
+//! Cell-linked-list neighbour search (docs/method.md §2: support 2h).
+//!
+//! Particles are binned into square cells of side ≥ the search radius, with the cell
+//! order sorted by a counting sort, and each particle's neighbours (every other particle
+//! closer than the radius) are gathered from the 3×3 block of cells around it into a
+//! compressed row list (offsets + indices), in ascending cell order. The list is rebuilt
+//! each step into buffers that are reused, so a rebuild allocates only when the total
+//! neighbour count grows past every earlier one. Positions outside the grid are clamped
+//! into the border cells, which keeps the search exact (clamping is monotone).
+//! Imports std and rayon only.
+
+use rayon::prelude::*;
+
+/// Neighbours of every particle as compressed rows: `indices[offsets[i]..offsets[i+1]]`.
+#[derive(Debug, Clone, Default)]
+pub struct NeighbourList {
+    /// Row offsets, length n + 1.
+    pub offsets: Vec<u32>,
+    /// Neighbour indices, ascending by cell, each row excluding the particle itself.
+    pub indices: Vec<u32>,
+}
+
+impl NeighbourList {
+    /// Neighbours of particle `i`.
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.indices[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+
+    /// Number of particles the list covers.
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// True when the list covers no particle.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Total number of (ordered) neighbour entries: each unordered pair counts twice.
+    pub fn total(&self) -> usize {
+        self.indices.len()
+    }
+}
+
+/// The cell grid and its scratch buffers, kept between rebuilds.
+#[derive(Debug, Clone)]
+pub struct CellGrid {
+    origin: [f64; 2],
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    /// Start of each cell's run in `sorted`, length nx·ny + 1.
+    cell_start: Vec<u32>,
+    /// Particle indices sorted by cell.
+    sorted: Vec<u32>,
+    /// Cell of each particle.
+    cell_of: Vec<u32>,
+    counts: Vec<u32>,
+    /// Parallel work: rows are filled in chunks when `threads > 1`.
+    threads: usize,
+}
+
+impl CellGrid {
+    /// Grid covering `[lo, hi]` with cells of side at least `radius`.
+    pub fn new(lo: [f64; 2], hi: [f64; 2], radius: f64) -> Self {
+        assert!(radius > 0.0, "neighbour radius must be positive");
+        let cell = radius;
+        let nx = (((hi[0] - lo[0]) / cell).floor() as usize + 1).max(1);
+        let ny = (((hi[1] - lo[1]) / cell).floor() as usize + 1).max(1);
+        Self {
+            origin: lo,
+            cell,
+            nx,
+            ny,
+            cell_start: vec![0; nx * ny + 1],
+            sorted: Vec::new(),
+            cell_of: Vec::new(),
+            counts: vec![0; nx * ny],
+            threads: 1,
+        }
+    }
+
+    /// Use rayon for the row fill (the caller's pool) when `threads > 1`.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
+    }
+
+    /// Side of a cell (m).
+    pub fn cell_size(&self) -> f64 {
+        self.cell
+    }
+
+    #[inline]
+    fn cell_xy(&self, p: [f64; 2]) -> (usize, usize) {
+        let cx = ((p[0] - self.origin[0]) / self.cell).floor();
+        let cy = ((p[1] - self.origin[1]) / self.cell).floor();
+        // NaN positions land in cell 0; the divergence check reports them.
+        let cx = if cx.is_nan() { 0.0 } else { cx.clamp(0.0, (self.nx - 1) as f64) };
+        let cy = if cy.is_nan() { 0.0 } else { cy.clamp(0.0, (self.ny - 1) as f64) };
+        (cx as usize, cy as usize)
+    }
+
+    /// Particle indices sorted by cell (x fastest), from the last rebuild.
+    pub fn sorted(&self) -> &[u32] {
+        &self.sorted
+    }
+
+    /// Bin `pos` and fill `out` with every pair closer than `radius` (strictly).
+    pub fn build(&mut self, pos: &[[f64; 2]], radius: f64, out: &mut NeighbourList) {
+        assert!(radius <= self.cell * (1.0 + 1e-12), "radius larger than the cell side");
+        let n = pos.len();
+        // take the buffer out so the closure can borrow `self` (no allocation: the Vec is moved back)
+        let mut cell_of = std::mem::take(&mut self.cell_of);
+        cell_of.clear();
+        cell_of.extend(pos.iter().map(|&p| {
+            let (cx, cy) = self.cell_xy(p);
+            (cy * self.nx + cx) as u32
+        }));
+        self.cell_of = cell_of;
+        // counting sort by cell
+        self.counts.iter_mut().for_each(|c| *c = 0);
+        for &c in &self.cell_of {
+            self.counts[c as usize] += 1;
+        }
+        let mut acc = 0u32;
+        for (k, c) in self.counts.iter().enumerate() {
+            self.cell_start[k] = acc;
+            acc += c;
+        }
+        self.cell_start[self.counts.len()] = acc;
+        self.sorted.resize(n, 0);
+        self.counts.iter_mut().for_each(|c| *c = 0);
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            let slot = self.cell_start[c as usize] + self.counts[c as usize];
+            self.sorted[slot as usize] = i as u32;
+            self.counts[c as usize] += 1;
+        }
+
+        // pass 1: count the neighbours of every particle
+        let r2 = radius * radius;
+        out.offsets.resize(n + 1, 0);
+        let grid = &*self;
+        let count_row = |i: usize| -> u32 {
+            let mut c = 0u32;
+            grid.for_each_candidate(i, |j| {
+                if j != i && dist2(pos[i], pos[j]) < r2 {
+                    c += 1;
+                }
+            });
+            c
+        };
+        if self.threads > 1 {
+            out.offsets[1..]
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(i, o)| *o = count_row(i));
+        } else {
+            for i in 0..n {
+                out.offsets[i + 1] = count_row(i);
+            }
+        }
+        out.offsets[0] = 0;
+        for i in 0..n {
+            out.offsets[i + 1] += out.offsets[i];
+        }
+        // pass 2: fill the rows
+        let total = out.offsets[n] as usize;
+        out.indices.resize(total, 0);
+        let fill_row = |i: usize, row: &mut [u32]| {
+            let mut k = 0;
+            grid.for_each_candidate(i, |j| {
+                if j != i && dist2(pos[i], pos[j]) < r2 {
+                    row[k] = j as u32;
+                    k += 1;
+                }
+            });
+            debug_assert_eq!(k, row.len());
+        };
+        if self.threads > 1 {
+            // split the index buffer into rows without allocating: walk rows in chunks
+            let offsets = &out.offsets;
+            let chunk = 256usize;
+            let nchunks = n.div_ceil(chunk);
+            let base = out.indices.as_mut_ptr() as usize;
+            (0..nchunks).into_par_iter().for_each(|c| {
+                let a = c * chunk;
+                let b = ((c + 1) * chunk).min(n);
+                for i in a..b {
+                    let (s, e) = (offsets[i] as usize, offsets[i + 1] as usize);
+                    // SAFETY: rows [s, e) are disjoint across i, and every i is visited once.
+                    let row = unsafe { std::slice::from_raw_parts_mut((base as *mut u32).add(s), e - s) };
+                    fill_row(i, row);
+                }
+            });
+        } else {
+            for i in 0..n {
+                let (s, e) = (out.offsets[i] as usize, out.offsets[i + 1] as usize);
+                fill_row(i, &mut out.indices[s..e]);
+            }
+        }
+    }
+
+    /// Call `f(j)` for every particle j in the 3×3 cells around particle `i`'s cell.
+    #[inline]
+    fn for_each_candidate(&self, i: usize, mut f: impl FnMut(usize)) {
+        let c = self.cell_of[i] as usize;
+        let (cx, cy) = (c % self.nx, c / self.nx);
+        let y0 = cy.saturating_sub(1);
+        let y1 = (cy + 1).min(self.ny - 1);
+        let x0 = cx.saturating_sub(1);
+        let x1 = (cx + 1).min(self.nx - 1);
+        for yy in y0..=y1 {
+            let a = self.cell_start[yy * self.nx + x0] as usize;
+            let b = self.cell_start[yy * self.nx + x1 + 1] as usize;
+            for &j in &self.sorted[a..b] {
+                f(j as usize);
+            }
+        }
+    }
+
+    /// Neighbours of an arbitrary point `x` closer than `radius` (≤ cell side), into `out`.
+    pub fn query_point(&self, pos: &[[f64; 2]], x: [f64; 2], radius: f64, out: &mut Vec<u32>) {
+        out.clear();
+        let (cx, cy) = self.cell_xy(x);
+        let r2 = radius * radius;
+        let y0 = cy.saturating_sub(1);
+        let y1 = (cy + 1).min(self.ny - 1);
+        let x0 = cx.saturating_sub(1);
+        let x1 = (cx + 1).min(self.nx - 1);
+        for yy in y0..=y1 {
+            let a = self.cell_start[yy * self.nx + x0] as usize;
+            let b = self.cell_start[yy * self.nx + x1 + 1] as usize;
+            for &j in &self.sorted[a..b] {
+                if dist2(pos[j as usize], x) < r2 {
+                    out.push(j);
+                }
+            }
+        }
+    }
+}
+
+#[inline]
+fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    let dx = a[0] - b[0];
+    let dy = a[1] - b[1];
+    dx * dx + dy * dy
+}
+
+/// Every pair closer than `radius`, by brute force: the oracle for tests.
+pub fn brute_force(pos: &[[f64; 2]], radius: f64) -> Vec<Vec<u32>> {
+    let r2 = radius * radius;
+    (0..pos.len())
+        .map(|i| (0..pos.len()).filter(|&j| j != i && dist2(pos[i], pos[j]) < r2).map(|j| j as u32).collect())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::rng::SplitMix64;
+
+    fn check(pos: &[[f64; 2]], lo: [f64; 2], hi: [f64; 2], radius: f64, threads: usize) {
+        let mut grid = CellGrid::new(lo, hi, radius);
+        grid.set_threads(threads);
+        let mut list = NeighbourList::default();
+        grid.build(pos, radius, &mut list);
+        let oracle = brute_force(pos, radius);
+        for (i, want) in oracle.iter().enumerate() {
+            let mut got = list.of(i).to_vec();
+            got.sort_unstable();
+            assert_eq!(&got, want, "particle {i} at {:?}", pos[i]);
+        }
+    }
+
+    #[test]
+    fn random_sets_match_brute_force() {
+        let mut rng = SplitMix64::new(7);
+        for &(n, radius) in &[(50usize, 0.3), (400, 0.1), (1000, 0.05)] {
+            let pos: Vec<[f64; 2]> = (0..n).map(|_| [rng.next_f64(), rng.next_f64()]).collect();
+            check(&pos, [0.0, 0.0], [1.0, 1.0], radius, 1);
+            check(&pos, [0.0, 0.0], [1.0, 1.0], radius, 2);
+        }
+    }
+
+    #[test]
+    fn cell_boundaries_and_corners() {
+        // particles exactly on cell edges, at domain corners, at distance exactly r
+        // (excluded, strict) and just below it (included), and outside the grid
+        let r = 0.25;
+        let mut pos = Vec::new();
+        for i in 0..=8 {
+            for j in 0..=8 {
+                pos.push([i as f64 * 0.125, j as f64 * 0.125]);
+            }
+        }
+        pos.push([1.0, 1.0]);
+        pos.push([1.0 - 1e-12, 1.0]);
+        pos.push([0.0, 0.0]);
+        pos.push([0.0, r * (1.0 - 1e-12)]);
+        pos.push([-0.3, 0.5]);
+        pos.push([1.4, -0.2]);
+        pos.push([1.2, -0.1]);
+        check(&pos, [0.0, 0.0], [1.0, 1.0], r, 1);
+        check(&pos, [0.0, 0.0], [1.0, 1.0], r, 2);
+    }
+
+    #[test]
+    fn point_query_matches_brute_force() {
+        let mut rng = SplitMix64::new(11);
+        let pos: Vec<[f64; 2]> = (0..300).map(|_| [rng.next_f64(), rng.next_f64()]).collect();
+        let mut grid = CellGrid::new([0.0, 0.0], [1.0, 1.0], 0.12);
+        let mut list = NeighbourList::default();
+        grid.build(&pos, 0.12, &mut list);
+        let mut out = Vec::new();
+        for _ in 0..50 {
+            let x = [rng.next_f64() * 1.2 - 0.1, rng.next_f64() * 1.2 - 0.1];
+            grid.query_point(&pos, x, 0.12, &mut out);
+            out.sort_unstable();
+            let want: Vec<u32> =
+                (0..pos.len()).filter(|&j| dist2(pos[j], x) < 0.12 * 0.12).map(|j| j as u32).collect();
+            assert_eq!(out, want);
+        }
+    }
+}

@@ -1,0 +1,523 @@
+//! Figures drawn from stored results only (summary.parquet, per-job series and snapshots):
+//! time histories with reference data, convergence (metric vs s, log–log), error vs CPU
+//! time (log–log) and particle snapshots coloured by pressure. PNG and SVG, DejaVu Sans
+//! embedded, so no system font library is needed. Imports plotters and the store.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use anyhow::{anyhow, Context, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use serde_yaml::{Mapping, Value};
+
+use super::registry;
+use super::spec::FigureSpec;
+use super::store::{self, JobRecord};
+
+/// Register the embedded font once.
+fn ensure_font() {
+    static ONCE: OnceLock<()> = OnceLock::new();
+    ONCE.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
+            .map_err(|_| ())
+            .expect("the embedded DejaVu Sans font loads");
+    });
+}
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(86, 180, 233),
+    RGBColor(230, 159, 0),
+    RGBColor(120, 120, 120),
+    RGBColor(0, 0, 0),
+];
+
+/// How a curve is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Style {
+    /// Solid line.
+    Line,
+    /// Markers only (reference data).
+    Markers,
+    /// Line with markers.
+    LineMarkers,
+}
+
+/// One curve of a line plot.
+#[derive(Debug, Clone)]
+pub struct Curve {
+    /// Legend text.
+    pub label: String,
+    /// Points (x, y).
+    pub points: Vec<(f64, f64)>,
+    /// Drawing style.
+    pub style: Style,
+}
+
+/// A line plot.
+#[derive(Debug, Clone)]
+pub struct LinePlot {
+    /// Title.
+    pub title: String,
+    /// x axis label with units.
+    pub x_label: String,
+    /// y axis label with units.
+    pub y_label: String,
+    /// Logarithmic x.
+    pub log_x: bool,
+    /// Logarithmic y.
+    pub log_y: bool,
+    /// Curves.
+    pub curves: Vec<Curve>,
+}
+
+fn range(values: impl Iterator<Item = f64>, log: bool) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values {
+        if v.is_finite() && (!log || v > 0.0) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    if !lo.is_finite() {
+        return None;
+    }
+    if log {
+        if hi / lo < 1.5 {
+            return Some((lo / 1.5, hi * 1.5));
+        }
+        return Some((lo / 1.2, hi * 1.2));
+    }
+    let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.5 * lo.abs().max(1e-12) };
+    Some((lo - pad, hi + pad))
+}
+
+fn draw_line_plot<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &LinePlot) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing failed: {e:?}");
+    root.fill(&WHITE).map_err(err)?;
+    let xs = plot.curves.iter().flat_map(|c| c.points.iter().map(|p| p.0));
+    let ys = plot.curves.iter().flat_map(|c| c.points.iter().map(|p| p.1));
+    let (x0, x1) = range(xs, plot.log_x).unwrap_or((0.0, 1.0));
+    let (y0, y1) = range(ys, plot.log_y).unwrap_or((0.0, 1.0));
+    let mut builder = ChartBuilder::on(root);
+    builder.caption(&plot.title, ("sans-serif", 22)).margin(14).x_label_area_size(50).y_label_area_size(80);
+    macro_rules! body {
+        ($chart:expr) => {{
+            let mut chart = $chart;
+            chart
+                .configure_mesh()
+                .x_desc(plot.x_label.as_str())
+                .y_desc(plot.y_label.as_str())
+                .label_style(("sans-serif", 15))
+                .axis_desc_style(("sans-serif", 17))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(err)?;
+            for (k, c) in plot.curves.iter().enumerate() {
+                let color = PALETTE[k % PALETTE.len()];
+                let pts: Vec<(f64, f64)> = c
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|p| {
+                        p.0.is_finite()
+                            && p.1.is_finite()
+                            && (!plot.log_x || p.0 > 0.0)
+                            && (!plot.log_y || p.1 > 0.0)
+                    })
+                    .collect();
+                let style = ShapeStyle::from(&color).stroke_width(2);
+                match c.style {
+                    Style::Line => {
+                        chart
+                            .draw_series(LineSeries::new(pts, style))
+                            .map_err(err)?
+                            .label(c.label.as_str())
+                            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+                    }
+                    Style::Markers => {
+                        chart
+                            .draw_series(
+                                pts.iter()
+                                    .map(|&p| Circle::new(p, 4, ShapeStyle::from(&color).stroke_width(2))),
+                            )
+                            .map_err(err)?
+                            .label(c.label.as_str())
+                            .legend(move |(x, y)| {
+                                Circle::new((x + 10, y), 4, ShapeStyle::from(&color).stroke_width(2))
+                            });
+                    }
+                    Style::LineMarkers => {
+                        chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(err)?;
+                        chart
+                            .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                            .map_err(err)?
+                            .label(c.label.as_str())
+                            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+                    }
+                }
+            }
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 14))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()
+                .map_err(err)?;
+        }};
+    }
+    match (plot.log_x, plot.log_y) {
+        (false, false) => body!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?),
+        (true, false) => body!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1).map_err(err)?),
+        (false, true) => body!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(err)?),
+        (true, true) => {
+            body!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(err)?)
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// A particle scatter panel.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    /// Panel title.
+    pub label: String,
+    /// (x, y, value) per particle; value None draws a wall particle in grey.
+    pub points: Vec<(f64, f64, Option<f64>)>,
+}
+
+/// Particle snapshots, one panel per job, coloured by a shared value range.
+#[derive(Debug, Clone)]
+pub struct ScatterPlot {
+    /// Title.
+    pub title: String,
+    /// What the colour means, with units.
+    pub value_label: String,
+    /// Panels.
+    pub panels: Vec<Panel>,
+}
+
+/// Perceptually ordered colour map (viridis, 5 anchors, linear in between).
+fn viridis(t: f64) -> RGBColor {
+    const A: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 } * 4.0;
+    let k = (t.floor() as usize).min(3);
+    let f = t - k as f64;
+    let (a, b) = (A[k], A[k + 1]);
+    RGBColor((a.0 + f * (b.0 - a.0)) as u8, (a.1 + f * (b.1 - a.1)) as u8, (a.2 + f * (b.2 - a.2)) as u8)
+}
+
+fn draw_scatter<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &ScatterPlot) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing failed: {e:?}");
+    root.fill(&WHITE).map_err(err)?;
+    let values = plot.panels.iter().flat_map(|p| p.points.iter().filter_map(|q| q.2));
+    let (vmin, vmax) = range(values, false).unwrap_or((0.0, 1.0));
+    let titled = root.titled(&plot.title, ("sans-serif", 22)).map_err(err)?;
+    let (main, bar) = titled.split_horizontally(titled.dim_in_pixel().0 as i32 - 110);
+    let n = plot.panels.len().max(1);
+    let cols = (n as f64).sqrt().ceil() as usize;
+    let rows = n.div_ceil(cols);
+    let areas = main.split_evenly((rows, cols));
+    for (panel, area) in plot.panels.iter().zip(areas.iter()) {
+        let xs = panel.points.iter().map(|p| p.0);
+        let ys = panel.points.iter().map(|p| p.1);
+        let (x0, x1) = range(xs, false).unwrap_or((0.0, 1.0));
+        let (y0, y1) = range(ys, false).unwrap_or((0.0, 1.0));
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.label, ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(panel.points.iter().map(|&(x, y, v)| {
+                let c = match v {
+                    Some(v) => viridis((v - vmin) / (vmax - vmin).max(1e-300)).filled(),
+                    None => RGBColor(150, 150, 150).filled(),
+                };
+                Circle::new((x, y), 2, c)
+            }))
+            .map_err(err)?;
+    }
+    // colour bar
+    let (bw, bh) = bar.dim_in_pixel();
+    let top = 40i32;
+    let bottom = bh as i32 - 60;
+    for k in 0..(bottom - top) {
+        let t = 1.0 - k as f64 / (bottom - top) as f64;
+        bar.draw(&Rectangle::new([(15, top + k), (40, top + k + 1)], viridis(t).filled())).map_err(err)?;
+    }
+    let font = ("sans-serif", 13).into_font();
+    bar.draw(&Text::new(format!("{vmax:.3}"), (44, top - 6), font.clone())).map_err(err)?;
+    bar.draw(&Text::new(format!("{vmin:.3}"), (44, bottom - 6), font.clone())).map_err(err)?;
+    bar.draw(&Text::new(plot.value_label.clone(), (5, bottom + 15), font)).map_err(err)?;
+    let _ = bw;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+enum Figure {
+    Lines(LinePlot),
+    Scatter(ScatterPlot),
+}
+
+fn save(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
+    ensure_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    let size = match fig {
+        Figure::Lines(_) => (900, 600),
+        Figure::Scatter(p) => {
+            let n = p.panels.len().max(1);
+            let cols = (n as f64).sqrt().ceil() as u32;
+            let rows = (n as u32).div_ceil(cols);
+            (560 * cols + 110, 420 * rows + 40)
+        }
+    };
+    {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        match fig {
+            Figure::Lines(p) => draw_line_plot(&root, p)?,
+            Figure::Scatter(p) => draw_scatter(&root, p)?,
+        }
+    }
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        match fig {
+            Figure::Lines(p) => draw_line_plot(&root, p)?,
+            Figure::Scatter(p) => draw_scatter(&root, p)?,
+        }
+    }
+    Ok(vec![png, svg])
+}
+
+/// Human label of a probe or metric column, with its scaling.
+pub fn describe(column: &str) -> String {
+    match column {
+        "x_front_over_l" => "surge front X_f / L".into(),
+        "y_top_over_h" => "column height Y_t / H".into(),
+        "front_error_martin_moyce" => "mean relative front error vs Martin & Moyce".into(),
+        c if c.starts_with('p') && c.len() <= 3 => format!("{c} / (ρ g H)"),
+        c => c.replace('_', " "),
+    }
+}
+
+/// A job's parameter value by key: method, dt, particles, or a case or method parameter.
+fn param<'a>(r: &'a JobRecord, key: &str) -> Option<Value> {
+    match key {
+        "method" => Some(Value::from(r.method.clone())),
+        "dt" | "dt_tilde" => Some(Value::from(r.dt_tilde)),
+        "particles" | "M" => Some(Value::from(r.fluid_particles as u64)),
+        _ => r.case_params.get(key).or_else(|| r.method_params.get(key)).cloned(),
+    }
+}
+
+fn value_text(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        Value::Number(n) => n.to_string(),
+        Value::Bool(b) => b.to_string(),
+        other => serde_json::to_string(other).unwrap_or_default(),
+    }
+}
+
+fn matches(r: &JobRecord, filter: &Mapping) -> bool {
+    filter.iter().all(|(k, want)| {
+        let key = k.as_str().unwrap_or("");
+        match (param(r, key), want) {
+            (Some(got), Value::Sequence(options)) => options.iter().any(|w| same(&got, w)),
+            (Some(got), w) => same(&got, w),
+            (None, _) => false,
+        }
+    })
+}
+
+fn same(a: &Value, b: &Value) -> bool {
+    match (a.as_f64(), b.as_f64()) {
+        (Some(x), Some(y)) => (x - y).abs() <= 1e-12 * x.abs().max(y.abs()),
+        _ => value_text(a) == value_text(b),
+    }
+}
+
+fn job_label(r: &JobRecord) -> String {
+    let mut s = format!("{} M={}", r.method, r.fluid_particles);
+    for (k, v) in &r.axis_values {
+        if k != "particles" {
+            s.push_str(&format!(" {k}={}", value_text(v)));
+        }
+    }
+    s
+}
+
+/// Render every figure of an experiment from the results directory `out`; returns the files.
+pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> Result<Vec<PathBuf>> {
+    let dir = out.join("figures");
+    std::fs::create_dir_all(&dir)?;
+    let ok: Vec<&JobRecord> = records.iter().filter(|r| r.status == "ok").collect();
+    let mut files = Vec::new();
+    for (k, spec) in figures.iter().enumerate() {
+        let (fig, stem) = match spec {
+            FigureSpec::TimeHistory { probe, group_by, filter, name } => {
+                let mut curves = Vec::new();
+                let mut overlays_done = false;
+                let mut sel: Vec<&&JobRecord> = ok.iter().filter(|r| matches(r, filter)).collect();
+                sel.sort_by_key(|r| r.index);
+                for r in &sel {
+                    let series = store::read_series(&store::job_dir(out, &r.id))
+                        .with_context(|| format!("figure {k}: job {}", r.id))?;
+                    let Some(col) = series.column(probe) else { continue };
+                    let label = match group_by {
+                        Some(g) => {
+                            format!("{g} = {}", param(r, g).map(|v| value_text(&v)).unwrap_or_default())
+                        }
+                        None => job_label(r),
+                    };
+                    curves.push(Curve {
+                        label,
+                        points: series.t_tilde.iter().copied().zip(col.iter().copied()).collect(),
+                        style: Style::Line,
+                    });
+                    if !overlays_done {
+                        if let Ok(case) = registry::make_case(&r.case, &r.case_params) {
+                            for o in case.overlays().into_iter().filter(|o| &o.probe == probe) {
+                                curves.push(Curve {
+                                    label: o.label,
+                                    points: o.points,
+                                    style: Style::Markers,
+                                });
+                            }
+                        }
+                        overlays_done = true;
+                    }
+                }
+                let plot = LinePlot {
+                    title: format!("{} against time", describe(probe)),
+                    x_label: "t~ (time × √(g / L_ref))".into(),
+                    y_label: describe(probe),
+                    log_x: false,
+                    log_y: false,
+                    curves,
+                };
+                (Figure::Lines(plot), name.clone().unwrap_or_else(|| format!("time_history_{probe}")))
+            }
+            FigureSpec::Convergence { metric, filter, name }
+            | FigureSpec::ErrorVsCpu { metric, filter, name } => {
+                let cpu = matches!(spec, FigureSpec::ErrorVsCpu { .. });
+                let mut methods: Vec<&str> = ok.iter().map(|r| r.method.as_str()).collect();
+                methods.dedup();
+                methods.sort();
+                methods.dedup();
+                let mut curves = Vec::new();
+                for m in methods {
+                    let mut pts: Vec<(f64, f64)> = ok
+                        .iter()
+                        .filter(|r| r.method == m && matches(r, filter))
+                        .filter_map(|r| {
+                            let y = r.metrics.get(metric).copied().flatten()?;
+                            Some((if cpu { r.cpu_s } else { r.s }, y))
+                        })
+                        .collect();
+                    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    if !pts.is_empty() {
+                        curves.push(Curve { label: m.to_string(), points: pts, style: Style::LineMarkers });
+                    }
+                }
+                let plot = LinePlot {
+                    title: if cpu {
+                        format!("{} against CPU time", describe(metric))
+                    } else {
+                        format!("convergence of {}", describe(metric))
+                    },
+                    x_label: if cpu { "CPU time (s)".into() } else { "particle spacing s (m)".into() },
+                    y_label: describe(metric),
+                    log_x: true,
+                    log_y: true,
+                    curves,
+                };
+                let default = if cpu { format!("cpu_{metric}") } else { format!("convergence_{metric}") };
+                (Figure::Lines(plot), name.clone().unwrap_or(default))
+            }
+            FigureSpec::Snapshot { time, filter, name } => {
+                let mut panels = Vec::new();
+                let mut sel: Vec<&&JobRecord> = ok.iter().filter(|r| matches(r, filter)).collect();
+                sel.sort_by_key(|r| r.index);
+                let mut actual_t = f64::NAN;
+                for r in sel {
+                    let df = store::read_parquet(&store::job_dir(out, &r.id).join("snapshots.parquet"))?;
+                    if df.height() == 0 {
+                        continue;
+                    }
+                    let t = df.column("t_tilde")?.f64()?.no_null_iter().collect::<Vec<f64>>();
+                    let best = t
+                        .iter()
+                        .copied()
+                        .min_by(|a, b| (a - time).abs().total_cmp(&(b - time).abs()))
+                        .unwrap();
+                    actual_t = best;
+                    let x = df.column("x")?.f64()?.no_null_iter().collect::<Vec<f64>>();
+                    let y = df.column("y")?.f64()?.no_null_iter().collect::<Vec<f64>>();
+                    let p = df.column("p")?.f64()?.no_null_iter().collect::<Vec<f64>>();
+                    let kind: Vec<String> =
+                        df.column("kind")?.str()?.no_null_iter().map(String::from).collect();
+                    let points = (0..t.len())
+                        .filter(|&i| t[i] == best)
+                        .map(|i| (x[i], y[i], (kind[i] == "fluid").then_some(p[i] / 1000.0)))
+                        .collect();
+                    panels.push(Panel { label: format!("{} (t~ = {best:.3})", job_label(r)), points });
+                }
+                let plot = ScatterPlot {
+                    title: format!("particles at t~ ≈ {actual_t:.3}, coloured by pressure"),
+                    value_label: "p (kPa)".into(),
+                    panels,
+                };
+                (Figure::Scatter(plot), name.clone().unwrap_or_else(|| format!("snapshot_t{time}")))
+            }
+        };
+        let empty = match &fig {
+            Figure::Lines(p) => p.curves.is_empty(),
+            Figure::Scatter(p) => p.panels.is_empty(),
+        };
+        if empty {
+            eprintln!("figure {stem}: no data (no finished job matches), skipped");
+            continue;
+        }
+        files.extend(save(&fig, &dir.join(&stem)).with_context(|| format!("figure {stem}"))?);
+    }
+    Ok(files)
+}
+
+/// Read the summary table's records back (for `plot` and `status`): from the job directories
+/// listed in summary.parquet.
+pub fn records_from_summary(out: &Path) -> Result<Vec<JobRecord>> {
+    let df = store::read_parquet(&out.join("summary.parquet"))?;
+    let ids: Vec<String> = df.column("id")?.str()?.no_null_iter().map(String::from).collect();
+    ids.iter().map(|id| store::read_job(out, id)).collect()
+}

@@ -1,0 +1,98 @@
+//! Which cases and methods exist, their default parameters as YAML mappings, and their
+//! construction from resolved parameters. The only place that maps names to types.
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use serde_yaml::{Mapping, Value};
+
+use crate::cases::dam_break::{DamBreak, DamBreakParams};
+use crate::cases::still_water::{StillWater, StillWaterParams};
+use crate::cases::Case;
+use crate::methods::wcsph::{Wcsph, WcsphParams};
+use crate::methods::Method;
+
+/// Case names, as written in experiment files.
+pub const CASES: &[&str] = &["dam_break", "still_water"];
+/// Method names, as written in experiment files.
+pub const METHODS: &[&str] = &["wcsph"];
+
+/// A parameter that does not fit its type: the path inside the parameters and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamError {
+    /// Field path inside the parameter mapping (may be empty).
+    pub path: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+fn to_mapping<T: Serialize>(t: &T) -> Mapping {
+    match serde_yaml::to_value(t).expect("parameters serialise") {
+        Value::Mapping(m) => m,
+        _ => unreachable!("parameter structs serialise to mappings"),
+    }
+}
+
+/// Deserialise `T` from a mapping, and return it with its fully resolved mapping (defaults
+/// filled in, values normalised by type), which is what job ids are hashed from.
+pub fn resolve<T: DeserializeOwned + Serialize>(params: &Mapping) -> Result<(T, Mapping), ParamError> {
+    let t: T = serde_path_to_error::deserialize(Value::Mapping(params.clone())).map_err(|e| {
+        let path = e.path().to_string();
+        ParamError {
+            path: if path == "." { String::new() } else { path },
+            message: e.into_inner().to_string(),
+        }
+    })?;
+    let m = to_mapping(&t);
+    Ok((t, m))
+}
+
+/// Default parameters of a case.
+pub fn case_defaults(name: &str) -> Option<Mapping> {
+    Some(match name {
+        "dam_break" => to_mapping(&DamBreakParams::default()),
+        "still_water" => to_mapping(&StillWaterParams::default()),
+        _ => return None,
+    })
+}
+
+/// Resolve a case's parameters: its resolved mapping, or the offending field.
+pub fn resolve_case(name: &str, params: &Mapping) -> Result<Mapping, ParamError> {
+    match name {
+        "dam_break" => resolve::<DamBreakParams>(params).map(|r| r.1),
+        "still_water" => resolve::<StillWaterParams>(params).map(|r| r.1),
+        _ => Err(ParamError { path: String::new(), message: format!("unknown case `{name}`") }),
+    }
+}
+
+/// Build a case from resolved parameters.
+pub fn make_case(name: &str, params: &Mapping) -> Result<Box<dyn Case>, ParamError> {
+    Ok(match name {
+        "dam_break" => Box::new(DamBreak { params: resolve(params)?.0 }),
+        "still_water" => Box::new(StillWater { params: resolve(params)?.0 }),
+        _ => return Err(ParamError { path: String::new(), message: format!("unknown case `{name}`") }),
+    })
+}
+
+/// Default parameters of a method.
+pub fn method_defaults(name: &str) -> Option<Mapping> {
+    Some(match name {
+        "wcsph" => to_mapping(&WcsphParams::default()),
+        _ => return None,
+    })
+}
+
+/// Resolve a method's parameters.
+pub fn resolve_method(name: &str, params: &Mapping) -> Result<Mapping, ParamError> {
+    match name {
+        "wcsph" => resolve::<WcsphParams>(params).map(|r| r.1),
+        _ => Err(ParamError { path: String::new(), message: format!("unknown method `{name}`") }),
+    }
+}
+
+/// Build a method from resolved parameters.
+pub fn make_method(name: &str, params: &Mapping) -> Result<Box<dyn Method>, ParamError> {
+    Ok(match name {
+        "wcsph" => Box::new(Wcsph::new(resolve(params)?.0)),
+        _ => return Err(ParamError { path: String::new(), message: format!("unknown method `{name}`") }),
+    })
+}

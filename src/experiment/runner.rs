@@ -1,0 +1,342 @@
+//! Running jobs: one job from its resolved parameters (`execute`), and a sweep on a rayon
+//! pool with resume, failure isolation, progress and the summary at the end (`run_sweep`).
+//!
+//! Parallelism: with J pending jobs and T threads, min(J, T) jobs run at once and each gets
+//! T / min(J, T) threads inside (its own pool), so a sweep never oversubscribes the cores.
+//! A job's numbers do not depend on its thread count (every parallel loop gathers per particle).
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::{Instant, SystemTime};
+
+use anyhow::{Context, Result};
+use rayon::prelude::*;
+
+use super::progress::Progress;
+use super::registry;
+use super::spec::{Experiment, Job};
+use super::store::{self, JobFiles, JobRecord};
+use crate::core::kernel::CubicSpline;
+use crate::core::particles::Kind;
+use crate::core::system::System;
+use crate::core::time_loop::{self, RunControl};
+
+/// Number of solver runs started in this process (tests use it to prove that plotting runs none).
+pub static SOLVER_RUNS: AtomicUsize = AtomicUsize::new(0);
+
+/// CPU seconds consumed by the calling thread.
+pub fn thread_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+fn now_rfc3339() -> String {
+    humantime::format_rfc3339_seconds(SystemTime::now()).to_string()
+}
+
+/// What `execute` produced: the record and the tables.
+pub struct Executed {
+    /// The job record (status, timings, metrics).
+    pub record: JobRecord,
+    /// Probe series.
+    pub series: Option<crate::core::probes::Series>,
+    /// Snapshots.
+    pub snapshots: Vec<crate::core::probes::Snapshot>,
+}
+
+fn blank_record(job: &Job, threads: usize) -> JobRecord {
+    JobRecord {
+        id: job.id.clone(),
+        index: job.index,
+        method: job.method.clone(),
+        case: job.case.clone(),
+        dt_tilde: job.dt_tilde,
+        t_end: job.t_end,
+        case_params: job.case_params.clone(),
+        method_params: job.method_params.clone(),
+        axis_values: job.axis_values.clone(),
+        status: "failed".into(),
+        reason: String::new(),
+        wall_s: 0.0,
+        cpu_s: 0.0,
+        steps: 0,
+        n_steps: job.n_steps(),
+        fluid_particles: 0,
+        total_particles: 0,
+        s: f64::NAN,
+        threads,
+        mipps: 0.0,
+        neighbour_pairs_per_s_millions: 0.0,
+        t_neighbours: 0.0,
+        t_assembly: 0.0,
+        t_solve: 0.0,
+        t_rest: 0.0,
+        solver_iterations: 0,
+        max_residual: 0.0,
+        metrics: Default::default(),
+        finished: String::new(),
+    }
+}
+
+/// Run one job with `threads` threads inside it. Never panics: a panic becomes a failed record.
+pub fn execute(job: &Job, threads: usize, progress: &(dyn Fn(u64, f64) + Sync)) -> Executed {
+    let mut record = blank_record(job, threads);
+    let result = catch_unwind(AssertUnwindSafe(|| execute_inner(job, threads, progress, &mut record)));
+    let (series, snapshots) = match result {
+        Ok(Ok((series, snaps))) => (series, snaps),
+        Ok(Err(e)) => {
+            record.status = "failed".into();
+            record.reason = format!("{e:#}");
+            (None, Vec::new())
+        }
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            record.status = "failed".into();
+            record.reason = format!("panic: {msg}");
+            (None, Vec::new())
+        }
+    };
+    record.finished = now_rfc3339();
+    Executed { record, series, snapshots }
+}
+
+type Outputs = (Option<crate::core::probes::Series>, Vec<crate::core::probes::Snapshot>);
+
+fn execute_inner(
+    job: &Job,
+    threads: usize,
+    progress: &(dyn Fn(u64, f64) + Sync),
+    record: &mut JobRecord,
+) -> Result<Outputs> {
+    SOLVER_RUNS.fetch_add(1, Ordering::SeqCst);
+    let case = registry::make_case(&job.case, &job.case_params)
+        .map_err(|e| anyhow::anyhow!("{}: {}", e.path, e.message))?;
+    let mut method = registry::make_method(&job.method, &job.method_params)
+        .map_err(|e| anyhow::anyhow!("{}: {}", e.path, e.message))?;
+    let setup = case.setup()?;
+    let kernel = CubicSpline::from_spacing(setup.s, setup.h_over_s);
+    record.s = setup.s;
+    record.fluid_particles = setup.particles.count(Kind::Fluid);
+    record.total_particles = setup.particles.len();
+    let t_ref = setup.physics.t_ref();
+    let dt = job.dt_tilde * t_ref;
+    let n_steps = job.n_steps();
+    let output_every = ((job.outputs.interval / job.dt_tilde).round() as u64).max(1);
+    let mut snapshot_steps: Vec<u64> =
+        job.outputs.snapshots.iter().map(|&t| ((t / job.dt_tilde).round() as u64).min(n_steps)).collect();
+    snapshot_steps.sort_unstable();
+    snapshot_steps.dedup();
+    let ctl = RunControl { dt, n_steps, output_every, snapshot_steps };
+    let probes = setup.probes.clone();
+    let mut run = |record: &mut JobRecord| {
+        let mut sys = System::new(
+            setup.particles.clone(),
+            kernel,
+            setup.s,
+            setup.physics,
+            setup.body_force,
+            setup.domain,
+            threads,
+        );
+        let cpu0 = cpu_of_pool(threads);
+        let mut progress_fn = |k: u64, t: f64| progress(k, t);
+        let out = time_loop::run(&mut sys, method.as_mut(), &probes, &ctl, &mut progress_fn);
+        record.cpu_s = cpu_of_pool(threads) - cpu0;
+        record.neighbour_pairs_per_s_millions = if out.totals.wall > 0.0 {
+            sys.nbrs.total() as f64 * out.steps as f64 / out.totals.wall / 1e6
+        } else {
+            0.0
+        };
+        out
+    };
+    let out = if threads > 1 {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .context("cannot build a thread pool")?;
+        pool.install(|| run(record))
+    } else {
+        run(record)
+    };
+    let t = out.totals;
+    record.steps = out.steps;
+    record.wall_s = t.wall;
+    record.t_neighbours = t.neighbours;
+    record.t_assembly = t.assembly;
+    record.t_solve = t.solve;
+    record.t_rest = t.rest;
+    record.solver_iterations = t.solver_iterations;
+    record.max_residual = t.max_residual;
+    record.mipps =
+        if t.wall > 0.0 { record.fluid_particles as f64 * out.steps as f64 / t.wall / 1e6 } else { 0.0 };
+    for (name, v) in case.metrics(&out.series) {
+        record.metrics.insert(name, v.is_finite().then_some(v));
+    }
+    match out.error {
+        None => {
+            record.status = "ok".into();
+        }
+        Some(e) => {
+            record.status = "failed".into();
+            record.reason = e.to_string();
+        }
+    }
+    Ok((Some(out.series), out.snapshots))
+}
+
+/// CPU seconds of the threads running this job: the caller's thread when serial, else the
+/// sum over the current rayon pool's threads (the caller waits inside `install`).
+fn cpu_of_pool(threads: usize) -> f64 {
+    if threads > 1 && rayon::current_thread_index().is_some() {
+        let per: Vec<f64> = rayon::broadcast(|_| thread_cpu_seconds());
+        per.iter().sum()
+    } else {
+        thread_cpu_seconds()
+    }
+}
+
+/// Options of a sweep.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    /// Results directory.
+    pub out: PathBuf,
+    /// Threads in all.
+    pub threads: usize,
+    /// Recompute jobs that are done.
+    pub force: bool,
+    /// Rerun jobs that failed.
+    pub retry_failed: bool,
+    /// No progress output.
+    pub quiet: bool,
+    /// Run only the jobs of this shard: (i, n) keeps jobs whose index ≡ i (mod n).
+    pub shard: Option<(usize, usize)>,
+}
+
+/// How a sweep went.
+#[derive(Debug, Clone, Default)]
+pub struct SweepReport {
+    /// Jobs in the plan (or shard).
+    pub planned: usize,
+    /// Jobs skipped because they were done.
+    pub skipped: usize,
+    /// Jobs run now that finished ok.
+    pub ran_ok: usize,
+    /// Failed jobs (run now or earlier and not retried): (id, reason).
+    pub failed: Vec<(String, String)>,
+}
+
+/// Whether a job should run now.
+pub fn needs_run(out: &Path, id: &str, force: bool, retry_failed: bool) -> bool {
+    if force {
+        return true;
+    }
+    match store::read_job(out, id) {
+        Err(_) => true,
+        Ok(rec) if rec.status == "ok" => !store::job_is_valid_ok(out, id),
+        Ok(_) => retry_failed,
+    }
+}
+
+/// Write the manifest and the experiment file into the results directory.
+fn write_manifest(
+    exp: &Experiment,
+    opts: &SweepOptions,
+    started: &str,
+    finished: Option<&str>,
+) -> Result<()> {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default().trim().to_string();
+    let manifest = serde_json::json!({
+        "experiment": exp.name,
+        "code_version": env!("CARGO_PKG_VERSION"),
+        "git_commit": option_env!("ISPHR_GIT_COMMIT").unwrap_or("unknown"),
+        "host": host,
+        "threads": opts.threads,
+        "shard": opts.shard.map(|(i, n)| format!("{i}/{n}")),
+        "jobs": exp.jobs.len(),
+        "started": started,
+        "finished": finished,
+    });
+    let name = match opts.shard {
+        Some((i, n)) => format!("manifest.shard-{i}-of-{n}.json"),
+        None => "manifest.json".into(),
+    };
+    store::write_atomic(&opts.out.join(name), serde_json::to_string_pretty(&manifest)?.as_bytes())?;
+    store::write_atomic(&opts.out.join("experiment.yaml"), exp.source.as_bytes())?;
+    Ok(())
+}
+
+/// Rebuild `summary.parquet` from the job directories of the plan; returns the records.
+pub fn merge(exp: &Experiment, out: &Path) -> Result<Vec<JobRecord>> {
+    let mut records: Vec<JobRecord> =
+        exp.jobs.iter().filter_map(|j| store::read_job(out, &j.id).ok()).collect();
+    store::write_summary(out, &mut records)?;
+    Ok(records)
+}
+
+/// Run the jobs of an experiment that are not done, then rebuild the summary.
+pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepReport> {
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
+    store::clean_leftovers(&opts.out)?;
+    let started = now_rfc3339();
+    write_manifest(exp, opts, &started, None)?;
+    let mine: Vec<&Job> =
+        exp.jobs.iter().filter(|j| opts.shard.is_none_or(|(i, n)| j.index % n == i)).collect();
+    let mut report = SweepReport { planned: mine.len(), ..Default::default() };
+    let todo: Vec<&Job> =
+        mine.iter().copied().filter(|j| needs_run(&opts.out, &j.id, opts.force, opts.retry_failed)).collect();
+    report.skipped = mine.len() - todo.len();
+    let threads = opts.threads.max(1);
+    let concurrent = todo.len().clamp(1, threads);
+    let inner = (threads / concurrent).max(1);
+    let progress = Progress::new(todo.len(), report.skipped, opts.quiet);
+    let results: Mutex<Vec<(String, bool, String)>> = Mutex::new(Vec::new());
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(concurrent).build()?;
+    let write_errors: Mutex<Vec<String>> = Mutex::new(Vec::new());
+    pool.install(|| {
+        todo.par_iter().with_max_len(1).for_each(|job| {
+            let bar = progress.start_job(job);
+            let start = Instant::now();
+            let n = job.n_steps();
+            let exec = execute(job, inner, &|k, t| bar.tick(k, n, t, start));
+            let ok = exec.record.status == "ok";
+            let files =
+                JobFiles { record: &exec.record, series: exec.series.as_ref(), snapshots: &exec.snapshots };
+            if let Err(e) = store::write_job(&opts.out, &files) {
+                write_errors.lock().unwrap().push(format!("{}: cannot write results: {e:#}", job.id));
+            }
+            progress.finish_job(bar, job, ok, &exec.record.reason, exec.record.wall_s);
+            results.lock().unwrap().push((job.id.clone(), ok, exec.record.reason.clone()));
+        });
+    });
+    progress.finish();
+    let errs = write_errors.into_inner().unwrap();
+    if !errs.is_empty() {
+        anyhow::bail!("{}", errs.join("; "));
+    }
+    for (_, ok, _) in results.into_inner().unwrap() {
+        if ok {
+            report.ran_ok += 1;
+        }
+    }
+    // failures: every job of the plan (or shard) whose record says failed
+    for j in &mine {
+        if let Ok(rec) = store::read_job(&opts.out, &j.id) {
+            if rec.status != "ok" {
+                report.failed.push((j.id.clone(), rec.reason.clone()));
+            }
+        }
+    }
+    if opts.shard.is_none() {
+        merge(exp, &opts.out)?;
+    }
+    write_manifest(exp, opts, &started, Some(&now_rfc3339()))?;
+    Ok(report)
+}

@@ -1,0 +1,158 @@
+//! Validations of the methods on their cases, in the release profile (`make test`).
+//! Each test says which docs/method.md section it checks and why its tolerance is what it is.
+
+use isphr::cases::dam_break::{DamBreak, DamBreakParams};
+use isphr::cases::still_water::{StillWater, StillWaterParams};
+use isphr::cases::tank::{set_hydrostatic_pressure, FluidBlock, Tank, WallOffset};
+use isphr::cases::{Case, CaseSetup};
+use isphr::core::body_force::BodyForce;
+use isphr::core::kernel::CubicSpline;
+use isphr::core::particles::Kind;
+use isphr::core::system::{Physics, System};
+use isphr::core::time_loop::{run, RunControl, RunOutput};
+use isphr::methods::wcsph::{Wcsph, WcsphParams};
+use isphr::methods::Method;
+
+fn run_case(
+    setup: CaseSetup,
+    method: &mut dyn Method,
+    dt_tilde: f64,
+    t_end: f64,
+    output_every: u64,
+    threads: usize,
+) -> (System, RunOutput) {
+    let kernel = CubicSpline::from_spacing(setup.s, setup.h_over_s);
+    let mut sys =
+        System::new(setup.particles, kernel, setup.s, setup.physics, setup.body_force, setup.domain, threads);
+    let n_steps = (t_end / dt_tilde).round() as u64;
+    let ctl =
+        RunControl { dt: dt_tilde * setup.physics.t_ref(), n_steps, output_every, snapshot_steps: vec![] };
+    let out = run(&mut sys, method, &setup.probes, &ctl, &mut |_, _| {});
+    (sys, out)
+}
+
+/// Still water, 1 m × 0.5 m, 2 s of physical time (issue 2): bottom pressure within 3 % of
+/// ρgd, no fluid particle moves more than 0.1 s, the surface row stays flat within 0.1 s.
+#[test]
+fn wcsph_still_water_stays_at_rest() {
+    // h/s = 1.3: at h/s ≥ 1.5 the cubic spline's pairing instability sets in on the square
+    // lattice (measured: at 1.5 the largest displacement reaches 0.8 s by t = 1.2 s, at 1.8 it
+    // is 0.4 s by t = 2 s), so WCSPH at rest is tested where the kernel is stable
+    let case = StillWater {
+        params: StillWaterParams {
+            particles: 800,
+            h_over_s: 1.3,
+            wall_offset: WallOffset::Lattice,
+            ..Default::default()
+        },
+    };
+    let setup = case.setup().unwrap();
+    let t_ref = setup.physics.t_ref();
+    let t_end = 2.0 / t_ref;
+    // dt~ = 0.001 (CFL c0·dt/h = 0.16 at M = 800): stable and 3× cheaper than the paper's 0.000313
+    let (_, out) = run_case(setup, &mut Wcsph::new(WcsphParams::default()), 0.001, t_end, 50, 2);
+    assert!(out.error.is_none(), "{:?}", out.error);
+    let m = case.metrics(&out.series);
+    let get = |k: &str| m.iter().find(|x| x.0 == k).unwrap().1;
+    let disp = get("max_displacement_over_s");
+    let spread = get("max_surface_spread_over_s");
+    // average the bottom pressure over the last 0.5 s to remove the acoustic ripple
+    let pw = out.series.column(StillWater::P_WALL).unwrap();
+    let tail = &pw[pw.len() * 3 / 4..];
+    let p_wall = tail.iter().sum::<f64>() / tail.len() as f64;
+    let pf = out.series.column(StillWater::P_FLUID).unwrap();
+    let tail = &pf[pf.len() * 3 / 4..];
+    let p_fluid = tail.iter().sum::<f64>() / tail.len() as f64;
+    eprintln!("still water WCSPH: max displacement {disp:.4} s, surface spread {spread:.4} s, p_wall/ρgd {p_wall:.4}, p_fluid/hydrostatic {p_fluid:.4}");
+    assert!(disp < 0.1, "a fluid particle moved {disp} s");
+    assert!(spread < 0.1, "surface spread {spread} s");
+    // the lattice layout puts the bottom wall row s/2 below the bed: hydrostatic there is
+    // ρg(d + s/2) = 1.025 ρgd at M = 800
+    assert!((p_wall - 1.0).abs() < 0.03, "bottom wall pressure {p_wall} ρgd");
+    assert!((p_fluid - 1.0).abs() < 0.03, "bottom fluid row pressure {p_fluid} of hydrostatic");
+}
+
+fn dam_break_front_error(m: usize) -> (f64, usize, RunOutput) {
+    let case = DamBreak {
+        params: DamBreakParams { particles: m, wall_offset: WallOffset::Lattice, ..Default::default() },
+    };
+    let setup = case.setup().unwrap();
+    // to t~ = 1.3 (T = 2.6), past the last reference point used (T ≤ 2.5)
+    let (_, out) = run_case(setup, &mut Wcsph::new(WcsphParams::default()), 0.000313, 1.3, 16, 2);
+    assert!(out.error.is_none(), "{:?}", out.error);
+    let metrics = case.metrics(&out.series);
+    let err = metrics.iter().find(|x| x.0 == "front_error_martin_moyce").unwrap().1;
+    let n = metrics.iter().find(|x| x.0 == "front_error_points").unwrap().1 as usize;
+    (err, n, out)
+}
+
+/// Dam break against Martin & Moyce (§12.1): mean relative front error over 0.5 ≤ T ≤ 2.5.
+#[test]
+fn wcsph_dam_break_front_against_martin_moyce() {
+    // Measured on this code (2026-12-13): 0.0586 at M = 800, 0.0266 at M = 3200; the runs are
+    // deterministic, so the band of ±0.01 (a sixth of the M = 800 value) only absorbs changes of
+    // summation order, and any real change of the front shows. The paper's WCSPH front leads
+    // the experiment slightly; both stay well inside the 10 % a good WCSPH reaches.
+    for &(m, measured) in &[(800usize, 0.0586), (3200, 0.0266)] {
+        let (err, n, _) = dam_break_front_error(m);
+        eprintln!("dam break WCSPH M = {m}: front error {err:.4} over {n} points");
+        assert_eq!(n, 8, "the 8 Martin & Moyce points with 0.5 ≤ T ≤ 2.5 are all covered");
+        assert!((err - measured).abs() < 0.01, "front error {err}, measured before {measured}");
+        assert!(err < 0.10, "front error {err}");
+    }
+}
+
+/// A symmetric two-column collapse stays mirror-symmetric within 1e-6·s for 200 steps.
+#[test]
+fn wcsph_two_column_collapse_stays_symmetric() {
+    let s = 0.025;
+    let tank = Tank {
+        width: 2.0,
+        height: 2.0,
+        top_wall: true,
+        s,
+        dummy_layers: 2,
+        wall_offset: WallOffset::Lattice,
+    };
+    let blocks = [
+        FluidBlock { origin: [0.0, 0.0], nx: 16, ny: 32 },
+        FluidBlock { origin: [2.0 - 16.0 * s, 0.0], nx: 16, ny: 32 },
+    ];
+    let (mut particles, _) = tank.build(&blocks, 1000.0);
+    set_hydrostatic_pressure(&mut particles, 1000.0, 9.81, |x| (x <= 0.4 || x >= 1.6).then_some(0.8));
+    // mirror partner of every particle by position
+    let n = particles.len();
+    let key = |p: [f64; 2]| ((p[0] / s * 2.0).round() as i64, (p[1] / s * 2.0).round() as i64);
+    let mut index = std::collections::HashMap::new();
+    for i in 0..n {
+        index.insert(key(particles.pos[i]), i);
+    }
+    let mirror: Vec<usize> =
+        (0..n).map(|i| index[&key([2.0 - particles.pos[i][0], particles.pos[i][1]])]).collect();
+    let physics = Physics { rho0: 1000.0, g: 9.81, nu: 1e-6, l_ref: 0.8 };
+    let kernel = CubicSpline::from_spacing(s, 1.8);
+    let mut sys =
+        System::new(particles, kernel, s, physics, BodyForce::Constant([0.0, -9.81]), tank.domain(), 1);
+    let mut method = Wcsph::new(WcsphParams::default());
+    let ctl = RunControl {
+        dt: 0.000313 * physics.t_ref(),
+        n_steps: 200,
+        output_every: 200,
+        snapshot_steps: vec![],
+    };
+    let out = run(&mut sys, &mut method, &[], &ctl, &mut |_, _| {});
+    assert!(out.error.is_none());
+    let mut worst: f64 = 0.0;
+    let mut moved: f64 = 0.0;
+    for i in 0..n {
+        if sys.particles.kind[i] != Kind::Fluid {
+            continue;
+        }
+        let (a, b) = (sys.particles.pos[i], sys.particles.pos[mirror[i]]);
+        worst = worst.max((a[0] - (2.0 - b[0])).abs()).max((a[1] - b[1]).abs());
+        moved = moved.max((sys.particles.vel[i][0]).abs());
+    }
+    eprintln!("two-column collapse: asymmetry {:.3e} s after 200 steps (max |u| {moved:.3} m/s)", worst / s);
+    assert!(moved > 0.01, "the columns should have started to collapse");
+    assert!(worst < 1e-6 * s, "asymmetry {worst} m");
+}
