@@ -78,6 +78,22 @@ impl CubicSpline {
         }
     }
 
+    /// W(r) and (∂W/∂r)/r together, without data-dependent branches (both pieces are
+    /// evaluated and one is selected), for pair loops. Requires r > 0 or returns the r → 0
+    /// limits; zero beyond 2h.
+    #[inline(always)]
+    pub fn w_and_grad_factor(&self, r: f64) -> (f64, f64) {
+        let q = r * self.inv_h;
+        let t2 = (2.0 - q).max(0.0);
+        let t1 = (1.0 - q).max(0.0);
+        let w = self.alpha_d * (t2 * t2 * t2 - 4.0 * t1 * t1 * t1) * (1.0 / 6.0);
+        let c = self.alpha_d * self.inv_h * self.inv_h;
+        let inner = -2.0 + 1.5 * q;
+        let outer = -0.5 * t2 * t2 / q.max(1e-300);
+        let f = c * if q < 1.0 { inner } else { outer };
+        (w, f)
+    }
+
     /// ∇_i W(|r_i − r_j|) for r_ij = r_i − r_j.
     #[inline]
     pub fn grad(&self, rij: [f64; 2]) -> [f64; 2] {
@@ -159,6 +175,11 @@ mod tests {
             assert!((g[0] - fx).abs() < 1e-6 * k.w(0.0) / k.h);
         }
         assert_eq!(k.w(2.0 * k.h), 0.0);
+        for &r in &[1e-9, 0.05, 0.3, 0.49, 0.5, 0.51, 0.8, 0.99, 1.0, 1.2] {
+            let (w, f) = k.w_and_grad_factor(r);
+            assert!((w - k.w(r)).abs() < 1e-12 * k.w(0.0), "w at r = {r}");
+            assert!((f - k.grad_factor(r)).abs() < 1e-9 * k.grad_factor(1e-9).abs(), "f at r = {r}");
+        }
         assert_eq!(k.dw_dr(2.0 * k.h + 1e-9), 0.0);
     }
 }

@@ -54,6 +54,8 @@ pub struct CellGrid {
     cell_start: Vec<u32>,
     /// Particle indices sorted by cell.
     sorted: Vec<u32>,
+    /// Positions in the same order as `sorted`, so candidate scans read contiguous memory.
+    spos: Vec<[f64; 2]>,
     /// Cell of each particle.
     cell_of: Vec<u32>,
     counts: Vec<u32>,
@@ -75,6 +77,7 @@ impl CellGrid {
             ny,
             cell_start: vec![0; nx * ny + 1],
             sorted: Vec::new(),
+            spos: Vec::new(),
             cell_of: Vec::new(),
             counts: vec![0; nx * ny],
             threads: 1,
@@ -131,9 +134,11 @@ impl CellGrid {
         self.cell_start[self.counts.len()] = acc;
         self.sorted.resize(n, 0);
         self.counts.iter_mut().for_each(|c| *c = 0);
+        self.spos.resize(n, [0.0; 2]);
         for (i, &c) in self.cell_of.iter().enumerate() {
             let slot = self.cell_start[c as usize] + self.counts[c as usize];
             self.sorted[slot as usize] = i as u32;
+            self.spos[slot as usize] = pos[i];
             self.counts[c as usize] += 1;
         }
 
@@ -141,15 +146,7 @@ impl CellGrid {
         let r2 = radius * radius;
         out.offsets.resize(n + 1, 0);
         let grid = &*self;
-        let count_row = |i: usize| -> u32 {
-            let mut c = 0u32;
-            grid.for_each_candidate(i, |j| {
-                if j != i && dist2(pos[i], pos[j]) < r2 {
-                    c += 1;
-                }
-            });
-            c
-        };
+        let count_row = |i: usize| -> u32 { grid.count_within(i, pos[i], r2) };
         if self.threads > 1 {
             out.offsets[1..]
                 .par_iter_mut()
@@ -168,16 +165,7 @@ impl CellGrid {
         // pass 2: fill the rows
         let total = out.offsets[n] as usize;
         out.indices.resize(total, 0);
-        let fill_row = |i: usize, row: &mut [u32]| {
-            let mut k = 0;
-            grid.for_each_candidate(i, |j| {
-                if j != i && dist2(pos[i], pos[j]) < r2 {
-                    row[k] = j as u32;
-                    k += 1;
-                }
-            });
-            debug_assert_eq!(k, row.len());
-        };
+        let fill_row = |i: usize, row: &mut [u32]| grid.fill_within(i, pos[i], r2, row);
         if self.threads > 1 {
             // split the index buffer into rows without allocating: walk rows in chunks
             let offsets = &out.offsets;
@@ -202,22 +190,71 @@ impl CellGrid {
         }
     }
 
-    /// Call `f(j)` for every particle j in the 3×3 cells around particle `i`'s cell.
+    /// The three candidate runs (one per cell row) around particle `i`'s cell: index ranges
+    /// into `sorted` / `spos`.
     #[inline]
-    fn for_each_candidate(&self, i: usize, mut f: impl FnMut(usize)) {
+    fn candidate_runs(&self, i: usize) -> [(usize, usize); 3] {
         let c = self.cell_of[i] as usize;
         let (cx, cy) = (c % self.nx, c / self.nx);
-        let y0 = cy.saturating_sub(1);
-        let y1 = (cy + 1).min(self.ny - 1);
         let x0 = cx.saturating_sub(1);
         let x1 = (cx + 1).min(self.nx - 1);
-        for yy in y0..=y1 {
-            let a = self.cell_start[yy * self.nx + x0] as usize;
-            let b = self.cell_start[yy * self.nx + x1 + 1] as usize;
-            for &j in &self.sorted[a..b] {
-                f(j as usize);
+        let mut runs = [(0, 0); 3];
+        for (k, dy) in [-1i64, 0, 1].into_iter().enumerate() {
+            let yy = cy as i64 + dy;
+            if yy >= 0 && (yy as usize) < self.ny {
+                let yy = yy as usize;
+                runs[k] = (self.cell_start[yy * self.nx + x0] as usize, self.cell_start[yy * self.nx + x1 + 1] as usize);
             }
         }
+        runs
+    }
+
+    /// Number of particles j ≠ i closer than sqrt(r2) to `xi` (branch-free scan).
+    #[inline]
+    fn count_within(&self, i: usize, xi: [f64; 2], r2: f64) -> u32 {
+        let mut c = 0u32;
+        for (a, b) in self.candidate_runs(i) {
+            for q in &self.spos[a..b] {
+                let dx = q[0] - xi[0];
+                let dy = q[1] - xi[1];
+                c += (dx * dx + dy * dy < r2) as u32;
+            }
+        }
+        c - 1 // particle i itself is at distance 0
+    }
+
+    /// Write the particles j ≠ i closer than sqrt(r2) to `xi` into `row` (exactly its length).
+    #[inline]
+    fn fill_within(&self, i: usize, xi: [f64; 2], r2: f64, row: &mut [u32]) {
+        // branch-free: write every candidate, advance only on hits; a stack buffer takes the
+        // overshoot, with a plain loop for the (never seen) case of a crowded neighbourhood
+        const CAP: usize = 2048;
+        let runs = self.candidate_runs(i);
+        let total: usize = runs.iter().map(|r| r.1 - r.0).sum();
+        if total + 1 > CAP {
+            let mut k = 0;
+            for (a, b) in runs {
+                for (q, &j) in self.spos[a..b].iter().zip(&self.sorted[a..b]) {
+                    let (dx, dy) = (q[0] - xi[0], q[1] - xi[1]);
+                    if dx * dx + dy * dy < r2 && j as usize != i {
+                        row[k] = j;
+                        k += 1;
+                    }
+                }
+            }
+            return;
+        }
+        let mut buf = [0u32; CAP];
+        let mut k = 0usize;
+        for (a, b) in runs {
+            for (q, &j) in self.spos[a..b].iter().zip(&self.sorted[a..b]) {
+                let dx = q[0] - xi[0];
+                let dy = q[1] - xi[1];
+                buf[k] = j;
+                k += (dx * dx + dy * dy < r2 && j as usize != i) as usize;
+            }
+        }
+        row.copy_from_slice(&buf[..k]);
     }
 
     /// Neighbours of an arbitrary point `x` closer than `radius` (≤ cell side), into `out`.

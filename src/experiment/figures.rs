@@ -291,8 +291,8 @@ enum Figure {
 
 fn save(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
     ensure_font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
+    let png = PathBuf::from(format!("{}.png", stem.display()));
+    let svg = PathBuf::from(format!("{}.svg", stem.display()));
     let size = match fig {
         Figure::Lines(_) => (900, 600),
         Figure::Scatter(p) => {

@@ -33,11 +33,15 @@ pub struct WcsphParams {
     pub xsph_eps: f64,
     /// η² / h² = 0.01 [P].
     pub eta2_over_h2: f64,
+    /// Keep wall and dummy densities at or above ρ0 [C], so that walls push but never pull:
+    /// without it, boundary densities fall below ρ0 where the column leaves a wall and the
+    /// negative pressure holds a film of fluid on it.
+    pub clamp_boundary_density: bool,
 }
 
 impl Default for WcsphParams {
     fn default() -> Self {
-        Self { gamma: 7.0, c0_factor: 10.0, av_alpha: 0.3, av_beta: 0.0, xsph_eps: 0.01, eta2_over_h2: 0.01 }
+        Self { gamma: 7.0, c0_factor: 10.0, av_alpha: 0.3, av_beta: 0.0, xsph_eps: 0.01, eta2_over_h2: 0.01, clamp_boundary_density: true }
     }
 }
 
@@ -80,6 +84,9 @@ pub struct Wcsph {
     dvel: Vec<[f64; 2]>,
     drho: Vec<f64>,
     dpos: Vec<[f64; 2]>,
+    p_over_rho2: Vec<f64>,
+    fluid_mask: Vec<f64>,
+    packed: Vec<PairData>,
 }
 
 impl Wcsph {
@@ -95,6 +102,9 @@ impl Wcsph {
             dvel: Vec::new(),
             drho: Vec::new(),
             dpos: Vec::new(),
+            p_over_rho2: Vec::new(),
+            fluid_mask: Vec::new(),
+            packed: Vec::new(),
         }
     }
 
@@ -103,22 +113,39 @@ impl Wcsph {
         self.c0
     }
 
-    fn update_pressure(&self, sys: &mut System) {
+    fn update_pressure(&mut self, sys: &mut System) {
         let (rho0, b, gamma) = (sys.physics.rho0, self.b, self.params.gamma);
         let p = &mut sys.particles;
-        for (pi, &r) in p.p.iter_mut().zip(&p.rho) {
+        if self.params.clamp_boundary_density {
+            for (r, k) in p.rho.iter_mut().zip(&p.kind) {
+                if *k != Kind::Fluid && *r < rho0 {
+                    *r = rho0;
+                }
+            }
+        }
+        for ((pi, &r), q) in p.p.iter_mut().zip(&p.rho).zip(self.p_over_rho2.iter_mut()) {
             *pi = tait_pressure(r, rho0, b, gamma);
+            *q = *pi / (r * r);
         }
     }
 
     /// Rates of change at the current particle state into `dvel`, `drho`, `dpos`.
     fn rates(&mut self, sys: &System) {
+        {
+            let p = &sys.particles;
+            for (i, d) in self.packed.iter_mut().enumerate() {
+                *d = PairData {
+                    x: p.pos[i],
+                    u: p.vel[i],
+                    rho: p.rho[i],
+                    p_over_rho2: self.p_over_rho2[i],
+                    mass: p.mass[i],
+                    fluid: self.fluid_mask[i],
+                };
+            }
+        }
         let ctx = RateCtx {
-            pos: &sys.particles.pos,
-            vel: &sys.particles.vel,
-            rho: &sys.particles.rho,
-            p: &sys.particles.p,
-            mass: &sys.particles.mass,
+            data: &self.packed,
             kind: &sys.particles.kind,
             nbrs: &sys.nbrs,
             kernel: sys.kernel,
@@ -147,13 +174,24 @@ impl Wcsph {
     }
 }
 
+/// What the pair loop reads of a neighbour, packed into one cache line so that each
+/// neighbour costs one memory access instead of six.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+struct PairData {
+    x: [f64; 2],
+    u: [f64; 2],
+    rho: f64,
+    /// p/ρ²
+    p_over_rho2: f64,
+    mass: f64,
+    /// 1 for fluid (XSPH sums over fluid only), 0 for wall and dummy.
+    fluid: f64,
+}
+
 /// Read-only inputs of the pair loop.
 struct RateCtx<'a> {
-    pos: &'a [[f64; 2]],
-    vel: &'a [[f64; 2]],
-    rho: &'a [f64],
-    p: &'a [f64],
-    mass: &'a [f64],
+    data: &'a [PairData],
     kind: &'a [Kind],
     nbrs: &'a NeighbourList,
     kernel: CubicSpline,
@@ -166,57 +204,62 @@ struct RateCtx<'a> {
 }
 
 impl RateCtx<'_> {
-    /// Eqs. (6), (7), (9) for particle i, gathering over its neighbours.
+    /// Eqs. (6), (7), (9) for particle i, gathering over its neighbours. The pair terms are
+    /// written without data-dependent branches (the AV switch is min(u·r, 0)).
     #[inline]
     fn particle_rates(&self, i: usize, dv: &mut [f64; 2], dr: &mut f64, dx: &mut [f64; 2]) {
-        let (xi, vi, rhoi) = (self.pos[i], self.vel[i], self.rho[i]);
-        let fluid = self.kind[i] == Kind::Fluid;
-        let pi_over = self.p[i] / (rhoi * rhoi);
+        let me = self.data[i];
+        let (xi, vi, rhoi) = (me.x, me.u, me.rho);
+        let pi_over = me.p_over_rho2;
         let h = self.kernel.h;
-        let r2max = self.kernel.support() * self.kernel.support();
         let (mut ax, mut ay, mut drho) = (0.0, 0.0, 0.0);
         let (mut xsx, mut xsy) = (0.0, 0.0);
-        for &j in self.nbrs.of(i) {
-            let j = j as usize;
-            let rx = xi[0] - self.pos[j][0];
-            let ry = xi[1] - self.pos[j][1];
-            let r2 = rx * rx + ry * ry;
-            if r2 >= r2max {
-                continue;
+        let av_a = self.av_alpha * self.c0;
+        if self.kind[i] != Kind::Fluid {
+            for &j in self.nbrs.of(i) {
+                let o = &self.data[j as usize];
+                let rx = xi[0] - o.x[0];
+                let ry = xi[1] - o.x[1];
+                let r = (rx * rx + ry * ry).sqrt();
+                let (_, f) = self.kernel.w_and_grad_factor(r);
+                let ux = vi[0] - o.u[0];
+                let uy = vi[1] - o.u[1];
+                drho += o.mass * f * (ux * rx + uy * ry);
             }
-            let r = r2.sqrt();
-            let f = self.kernel.grad_factor(r);
-            let (gx, gy) = (f * rx, f * ry);
-            let ux = vi[0] - self.vel[j][0];
-            let uy = vi[1] - self.vel[j][1];
-            let mj = self.mass[j];
-            drho += mj * (ux * gx + uy * gy);
-            if fluid {
-                let rhoj = self.rho[j];
-                let mut coef = pi_over + self.p[j] / (rhoj * rhoj);
-                let ur = ux * rx + uy * ry;
-                if ur < 0.0 {
-                    let mu = h * ur / (r2 + self.eta2);
-                    let rho_bar = 0.5 * (rhoi + rhoj);
-                    coef += (-self.av_alpha * self.c0 * mu + self.av_beta * mu * mu) / rho_bar;
-                }
-                ax -= mj * coef * gx;
-                ay -= mj * coef * gy;
-                if self.kind[j] == Kind::Fluid {
-                    let w = self.kernel.w(r) * mj / (0.5 * (rhoi + rhoj));
-                    xsx -= w * ux;
-                    xsy -= w * uy;
-                }
-            }
-        }
-        *dr = drho;
-        if fluid {
-            *dv = [ax + self.g[0], ay + self.g[1]];
-            *dx = [vi[0] + self.xsph_eps * xsx, vi[1] + self.xsph_eps * xsy];
-        } else {
+            *dr = drho;
             *dv = [0.0, 0.0];
             *dx = [0.0, 0.0];
+            return;
         }
+        for &j in self.nbrs.of(i) {
+            let o = &self.data[j as usize];
+            let rx = xi[0] - o.x[0];
+            let ry = xi[1] - o.x[1];
+            let r2 = rx * rx + ry * ry;
+            let r = r2.sqrt();
+            let (w, f) = self.kernel.w_and_grad_factor(r);
+            let ux = vi[0] - o.u[0];
+            let uy = vi[1] - o.u[1];
+            let mj = o.mass;
+            let ur = ux * rx + uy * ry;
+            drho += mj * f * ur;
+            // one division for both 1/ρ̄ and 1/(r² + η²)
+            let rho_sum = rhoi + o.rho;
+            let d2 = r2 + self.eta2;
+            let inv = 1.0 / (d2 * rho_sum);
+            let inv_rho_bar = 2.0 * d2 * inv;
+            let mu = h * ur.min(0.0) * rho_sum * inv;
+            let coef = pi_over + o.p_over_rho2 + (-av_a * mu + self.av_beta * mu * mu) * inv_rho_bar;
+            let s = mj * coef * f;
+            ax -= s * rx;
+            ay -= s * ry;
+            let wx = w * mj * inv_rho_bar * o.fluid;
+            xsx -= wx * ux;
+            xsy -= wx * uy;
+        }
+        *dr = drho;
+        *dv = [ax + self.g[0], ay + self.g[1]];
+        *dx = [vi[0] + self.xsph_eps * xsx, vi[1] + self.xsph_eps * xsy];
     }
 }
 
@@ -233,10 +276,14 @@ impl Method for Wcsph {
             v.clear();
             v.resize(n, [0.0; 2]);
         }
-        for v in [&mut self.rho0_n, &mut self.drho] {
+        for v in [&mut self.rho0_n, &mut self.drho, &mut self.p_over_rho2] {
             v.clear();
             v.resize(n, 0.0);
         }
+        self.packed.clear();
+        self.packed.resize(n, PairData::default());
+        self.fluid_mask.clear();
+        self.fluid_mask.extend(sys.particles.kind.iter().map(|&k| if k == Kind::Fluid { 1.0 } else { 0.0 }));
         // the case sets hydrostatic pressure; turn it into the matching Tait density
         let (rho0, b, gamma) = (sys.physics.rho0, self.b, self.params.gamma);
         let p = &mut sys.particles;

@@ -15,14 +15,19 @@ pub struct Cli {
     /// Experiment file to run (same as `run FILE`).
     pub file: Option<PathBuf>,
     #[command(flatten)]
-    pub run: RunArgs,
+    pub run: RunOpts,
 }
 
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run every job of an experiment that is not done yet, then write the summary and figures.
-    Run(RunArgs),
+    Run {
+        /// Experiment file.
+        file: PathBuf,
+        #[command(flatten)]
+        opts: RunOpts,
+    },
     /// Print the expanded job table (id, method, dt~, steps, axis values) without running.
     Plan {
         /// Experiment file.
@@ -47,10 +52,7 @@ pub enum Command {
 
 /// Options of a run.
 #[derive(Debug, Clone, Args, Default)]
-pub struct RunArgs {
-    /// Experiment file.
-    #[arg(required = false, default_value = "")]
-    pub file: PathBuf,
+pub struct RunOpts {
     /// Threads in all (default: every core). Jobs run side by side; spare threads go inside jobs.
     #[arg(long, short = 'j')]
     pub jobs: Option<usize>,

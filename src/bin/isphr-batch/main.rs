@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 
-use args::{Cli, Command, RunArgs};
+use args::{Cli, Command, RunOpts};
 use isphr::experiment::{figures, runner, spec, store};
 
 fn main() -> ExitCode {
@@ -26,13 +26,13 @@ fn main() -> ExitCode {
 
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Some(Command::Run(a)) => run(&a),
+        Some(Command::Run { file, opts }) => run(&file, &opts),
         Some(Command::Plan { file }) => plan(&file),
         Some(Command::Plot { results }) => plot(&results),
         Some(Command::Status { results }) => status(&results),
         Some(Command::Merge { results }) => merge(&results),
         None => match cli.file {
-            Some(file) => run(&RunArgs { file, ..cli.run }),
+            Some(file) => run(&file, &cli.run),
             None => bail!("no experiment file given (try `isphr-batch --help`)"),
         },
     }
@@ -52,8 +52,8 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((i, n))
 }
 
-fn run(a: &RunArgs) -> Result<ExitCode> {
-    let exp = spec::load(&a.file)?;
+fn run(file: &Path, a: &RunOpts) -> Result<ExitCode> {
+    let exp = spec::load(file)?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&exp.name));
     let opts = runner::SweepOptions {
         out: out.clone(),

@@ -1,0 +1,314 @@
+//! The sweep runner end to end: expansion, ids, bad input, atomic writes, kill and resume,
+//! failure isolation, Parquet round trip, and re-plotting without a solver (issue 3).
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use isphr::core::probes::Series;
+use isphr::experiment::spec::{self, Experiment};
+use isphr::experiment::{figures, runner, store};
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_isphr-batch")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("isphr-test-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn parse(text: &str) -> Experiment {
+    spec::parse(text, "test.yaml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn parse_err(text: &str) -> String {
+    match spec::parse(text, "bad.yaml") {
+        Ok(_) => panic!("expected an error for:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+const SMALL: &str = "name: small
+case: {name: dam_break, params: {particles: 200}}
+methods: [wcsph]
+t_end: 0.05
+";
+
+#[test]
+fn expansion_takes_the_product_and_zips() {
+    let e = parse(&format!("{SMALL}axes:\n  particles: [200, 800]\n  xsph_eps: [0.0, 0.01, 0.02]\n"));
+    assert_eq!(e.jobs.len(), 6);
+    let e = parse(&format!(
+        "{SMALL}axes:\n  particles: [200, 800]\n  dt: [0.0004, 0.0002]\n  xsph_eps: [0.0, 0.01]\nzip: [[particles, dt]]\n"
+    ));
+    assert_eq!(e.jobs.len(), 4, "zip pairs particles with dt, times 2 xsph values");
+    let pairs: Vec<(u64, f64)> = e
+        .jobs
+        .iter()
+        .map(|j| (j.case_params.get("particles").unwrap().as_u64().unwrap(), j.dt_tilde))
+        .collect();
+    assert!(pairs.contains(&(200, 0.0004)) && pairs.contains(&(800, 0.0002)));
+    assert!(!pairs.contains(&(200, 0.0002)));
+    // the method's own dt when dt is not swept (docs/method.md §11)
+    assert_eq!(parse(SMALL).jobs[0].dt_tilde, 0.000313);
+    // a method entry's dt overrides the default
+    let e = parse("name: x\ncase: {name: dam_break, params: {particles: 200}}\nmethods: [{name: wcsph, dt: 0.0002}]\nt_end: 0.05\n");
+    assert_eq!(e.jobs[0].dt_tilde, 0.0002);
+    // indices follow the canonical order
+    assert!(e.jobs.iter().enumerate().all(|(k, j)| j.index == k));
+}
+
+#[test]
+fn a_method_parameter_axis_multiplies_only_the_methods_that_have_it() {
+    // xsph_eps is a WCSPH parameter; the dam-break case has no such key, so it must not
+    // reach the case, and the jobs carry it in their method parameters
+    let e = parse(&format!("{SMALL}axes:\n  xsph_eps: [0.0, 0.02]\n"));
+    assert_eq!(e.jobs.len(), 2);
+    for j in &e.jobs {
+        assert!(j.method_params.contains_key("xsph_eps"));
+        assert!(!j.case_params.contains_key("xsph_eps"));
+    }
+}
+
+#[test]
+fn ids_depend_on_resolved_parameters_not_on_the_text() {
+    let a = parse(&format!("{SMALL}axes:\n  particles: [200, 800]\n  xsph_eps: [0.0, 0.02]\n"));
+    // keys reordered, axes reordered, a default written out, an integer written as a float
+    let b = parse(
+        "t_end: 0.05\nmethods: [wcsph]\naxes:\n  xsph_eps: [0.02, 0.0]\n  particles: [800, 200]\nname: renamed\ncase:\n  params: {particles: 200, rho0: 1000, top_wall: true}\n  name: dam_break\n",
+    );
+    let mut ia: Vec<&String> = a.jobs.iter().map(|j| &j.id).collect();
+    let mut ib: Vec<&String> = b.jobs.iter().map(|j| &j.id).collect();
+    ia.sort();
+    ib.sort();
+    assert_eq!(ia, ib);
+    // adding a value adds a job and leaves the others alone
+    let c = parse(&format!("{SMALL}axes:\n  particles: [200, 800, 1800]\n  xsph_eps: [0.0, 0.02]\n"));
+    assert_eq!(c.jobs.len(), 6);
+    for id in ia {
+        assert!(c.jobs.iter().any(|j| &j.id == id));
+    }
+    // a changed parameter changes the id
+    let d = parse(&format!("{SMALL}axes:\n  particles: [200, 800]\n  xsph_eps: [0.0, 0.03]\n"));
+    assert_eq!(d.jobs.iter().filter(|j| a.jobs.iter().any(|k| k.id == j.id)).count(), 2);
+}
+
+#[test]
+fn bad_input_is_located_and_explained() {
+    // each: (text, expected fragments)
+    let cases: Vec<(String, Vec<&str>)> = vec![
+        (format!("{SMALL}axis:\n  particles: [200]\n"), vec!["bad.yaml:5:1", "unknown key `axis`", "did you mean `axes`"]),
+        (format!("{SMALL}axes:\n  partcles: [200]\n"), vec!["bad.yaml:6:3", "axes.partcles", "did you mean `particles`"]),
+        (
+            "name: x\ncase: {name: dam_break, params: {particles: 200, top_wal: true}}\nmethods: [wcsph]\nt_end: 1\n".into(),
+            vec!["bad.yaml:2:", "case.params", "unknown key `top_wal`", "did you mean `top_wall`"],
+        ),
+        (SMALL.replace("t_end: 0.05", "t_end: soon"), vec!["bad.yaml:4:8", "t_end", "invalid type"]),
+        (SMALL.replace("t_end: 0.05\n", ""), vec!["bad.yaml", "missing field `t_end`"]),
+        (format!("{SMALL}axes:\n  particles: []\n"), vec!["bad.yaml:6:14", "axes.particles", "at least one value"]),
+        (format!("{SMALL}axes:\n  dt: [0.001, -0.002]\n"), vec!["bad.yaml:6:15", "axes.dt[1]", "must be positive"]),
+        (SMALL.replace("t_end: 0.05", "t_end: 0"), vec!["bad.yaml:4:8", "t_end", "must be positive"]),
+        (
+            format!("{SMALL}axes:\n  particles: [200, 1000]\n"),
+            vec!["bad.yaml:6:20", "axes.particles[1]", "1000 particles give no integer lattice", "nearest: 968, 1058"],
+        ),
+        (SMALL.replace("[wcsph]", "[wcpsh]"), vec!["bad.yaml:3:11", "methods[0]", "unknown method `wcpsh`", "did you mean `wcsph`"]),
+        (SMALL.replace("name: dam_break", "name: dambreak"), vec!["bad.yaml:2:14", "case.name", "unknown case `dambreak`", "did you mean `dam_break`"]),
+        (
+            format!("{SMALL}axes:\n  particles: [200, 800]\n  dt: [0.001]\nzip: [[particles, dt]]\n"),
+            vec!["bad.yaml:8:", "zip[0][1]", "equal lengths"],
+        ),
+    ];
+    for (text, want) in cases {
+        let msg = parse_err(&text);
+        for w in want {
+            assert!(msg.contains(w), "message `{msg}` lacks `{w}` for:\n{text}");
+        }
+    }
+}
+
+#[test]
+fn bad_input_runs_nothing_and_exits_2() {
+    let dir = scratch("bad");
+    let file = dir.join("bad.yaml");
+    fs::write(&file, SMALL.replace("t_end: 0.05", "t_end: -1")).unwrap();
+    let out = Command::new(bin()).arg("run").arg(&file).arg("--out").arg(dir.join("res")).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.starts_with("isphr-batch: ") && err.contains("bad.yaml:4:8: t_end: must be positive"), "{err}");
+    assert!(!dir.join("res").exists(), "nothing may be written for bad input");
+}
+
+#[test]
+fn series_parquet_round_trip() {
+    let dir = scratch("parquet");
+    let s = Series {
+        names: vec!["a".into(), "b_over_c".into()],
+        step: vec![0, 10, 20],
+        t_tilde: vec![0.0, 0.1, 0.2],
+        values: vec![vec![1.0, 2.5, -3.0], vec![f64::NAN, 1e-300, 7.0]],
+    };
+    let mut df = store::series_frame(&s).unwrap();
+    let f = fs::File::create(dir.join("series.parquet")).unwrap();
+    polars_io::parquet::write::ParquetWriter::new(f).finish(&mut df).unwrap();
+    let back = store::read_series(&dir).unwrap();
+    assert_eq!(back.names, s.names);
+    assert_eq!(back.step, s.step);
+    assert_eq!(back.t_tilde, s.t_tilde);
+    assert_eq!(back.values[0], s.values[0]);
+    assert!(back.values[1][0].is_nan() && back.values[1][1..] == s.values[1][1..]);
+}
+
+fn write_exp(dir: &Path, text: &str) -> PathBuf {
+    let f = dir.join("exp.yaml");
+    fs::write(&f, text).unwrap();
+    f
+}
+
+fn summary_ids(out: &Path) -> Vec<(String, String)> {
+    let df = store::read_parquet(&out.join("summary.parquet")).unwrap();
+    let ids = df.column("id").unwrap().str().unwrap().no_null_iter().map(String::from).collect::<Vec<_>>();
+    let st = df.column("status").unwrap().str().unwrap().no_null_iter().map(String::from).collect::<Vec<_>>();
+    ids.into_iter().zip(st).collect()
+}
+
+#[test]
+fn a_failing_job_is_recorded_and_the_sweep_goes_on() {
+    let dir = scratch("fail");
+    // dt~ = 0.02 is 60 times the WCSPH step (CFL ≈ 3): it diverges within a few steps
+    let file = write_exp(&dir, &format!("{}axes:\n  dt: [0.0003, 0.02]\n", SMALL.replace("t_end: 0.05", "t_end: 0.2")));
+    let out = dir.join("res");
+    let o = Command::new(bin()).arg(&file).arg("--out").arg(&out).arg("--quiet").output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("failed: wcsph-") && err.contains("diverged"), "{err}");
+    let rows = summary_ids(&out);
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows.iter().filter(|r| r.1 == "ok").count(), 1);
+    let df = store::read_parquet(&out.join("summary.parquet")).unwrap();
+    let reasons: Vec<String> = df.column("reason").unwrap().str().unwrap().no_null_iter().map(String::from).collect();
+    assert!(reasons.iter().any(|r| r.contains("diverged") && r.contains("step")), "{reasons:?}");
+    // a plain rerun keeps the failure and runs nothing; --retry-failed runs it again
+    let o = Command::new(bin()).arg(&file).arg("--out").arg(&out).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("0 jobs to run, 2 already done"));
+    let o = Command::new(bin()).arg(&file).arg("--out").arg(&out).arg("--retry-failed").output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("1 jobs to run, 1 already done"));
+}
+
+#[test]
+fn interrupted_writes_leave_nothing_half_written_and_are_cleaned() {
+    let dir = scratch("atomic");
+    let e = parse(SMALL);
+    let out = dir.join("res");
+    // a crash between writing and renaming leaves only a hidden temporary directory
+    fs::create_dir_all(out.join("jobs").join(format!(".tmp-{}-999", e.jobs[0].id))).unwrap();
+    fs::write(out.join("jobs").join(format!(".tmp-{}-999", e.jobs[0].id)).join("job.json"), "{trunc").unwrap();
+    assert!(runner::needs_run(&out, &e.jobs[0].id, false, false), "a temporary directory is not a result");
+    let opts = runner::SweepOptions { out: out.clone(), threads: 1, force: false, retry_failed: false, quiet: true, shard: None };
+    let rep = runner::run_sweep(&e, &opts).unwrap();
+    assert_eq!(rep.ran_ok, 1);
+    let names: Vec<String> = fs::read_dir(out.join("jobs")).unwrap().map(|d| d.unwrap().file_name().to_string_lossy().into()).collect();
+    assert_eq!(names, vec![e.jobs[0].id.clone()], "leftovers removed, one complete job directory");
+    assert!(store::job_is_valid_ok(&out, &e.jobs[0].id));
+    // a corrupt table makes the job invalid, and it is rerun
+    fs::write(store::job_dir(&out, &e.jobs[0].id).join("series.parquet"), b"PAR1garbage").unwrap();
+    assert!(!store::job_is_valid_ok(&out, &e.jobs[0].id));
+    let rep = runner::run_sweep(&e, &opts).unwrap();
+    assert_eq!((rep.ran_ok, rep.skipped), (1, 0));
+    assert!(store::job_is_valid_ok(&out, &e.jobs[0].id));
+}
+
+#[test]
+fn killed_sweep_resumes_where_it_stopped() {
+    let dir = scratch("kill");
+    // six short jobs run one at a time, so the kill lands between or inside jobs
+    let file = write_exp(
+        &dir,
+        "name: kill\ncase: {name: dam_break, params: {particles: 800}}\nmethods: [wcsph]\naxes:\n  xsph_eps: [0.0, 0.002, 0.004, 0.006, 0.008, 0.01]\nt_end: 0.3\n",
+    );
+    let out = dir.join("res");
+    let mut child = Command::new(bin())
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .arg("--jobs")
+        .arg("1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let done = |out: &Path| -> usize {
+        fs::read_dir(out.join("jobs")).map(|rd| rd.flatten().filter(|d| !d.file_name().to_string_lossy().starts_with('.')).count()).unwrap_or(0)
+    };
+    let start = Instant::now();
+    while done(&out) < 2 && start.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let before = done(&out);
+    assert!((2..6).contains(&before), "killed after {before} jobs");
+    // every directory that exists is complete and readable
+    let e = spec::load(&file).unwrap();
+    let finished: Vec<String> = e.jobs.iter().filter(|j| store::job_dir(&out, &j.id).exists()).map(|j| j.id.clone()).collect();
+    for id in &finished {
+        assert!(store::job_is_valid_ok(&out, id), "{id} half-written");
+    }
+    let mtimes: Vec<_> = finished.iter().map(|id| fs::metadata(store::job_dir(&out, id).join("job.json")).unwrap().modified().unwrap()).collect();
+    let o = Command::new(bin()).arg(&file).arg("--out").arg(&out).arg("--jobs").arg("2").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(&format!("{} jobs to run, {} already done", 6 - before, before)), "{err}");
+    // the jobs done before the kill were not rerun
+    for (id, t) in finished.iter().zip(mtimes) {
+        assert_eq!(fs::metadata(store::job_dir(&out, id).join("job.json")).unwrap().modified().unwrap(), t);
+    }
+    assert_eq!(summary_ids(&out).iter().filter(|r| r.1 == "ok").count(), 6);
+}
+
+#[test]
+fn plotting_reads_stored_results_and_runs_no_solver() {
+    let dir = scratch("plot");
+    let text = format!(
+        "{SMALL}axes:\n  particles: [200, 800]\noutputs: {{interval: 0.01, snapshots: [0.05]}}\nfigures:\n  - {{kind: time_history, probe: x_front_over_l}}\n  - {{kind: convergence, metric: front_error_koshizuka_oka}}\n  - {{kind: snapshot, time: 0.05}}\n"
+    );
+    // to t~ = 0.45 so that the first reference points (T = 0.77, 0.84) are covered
+    let e = parse(&text.replace("t_end: 0.05", "t_end: 0.45").replace("[0.05]", "[0.45]").replace("time: 0.05", "time: 0.45"));
+    let out = dir.join("res");
+    let opts = runner::SweepOptions { out: out.clone(), threads: 2, force: false, retry_failed: false, quiet: true, shard: None };
+    runner::run_sweep(&e, &opts).unwrap();
+    let runs = runner::SOLVER_RUNS.load(std::sync::atomic::Ordering::SeqCst);
+    let records = figures::records_from_summary(&out).unwrap();
+    assert_eq!(records.len(), 2);
+    let files = figures::render_all(&e.figures, &records, &out).unwrap();
+    assert_eq!(runner::SOLVER_RUNS.load(std::sync::atomic::Ordering::SeqCst), runs, "plotting ran a solver");
+    assert_eq!(files.len(), 6, "{files:?}");
+    for f in &files {
+        assert!(fs::metadata(f).unwrap().len() > 1000, "{} is nearly empty", f.display());
+    }
+    // the binary's `plot` redraws them from the directory alone
+    for f in &files {
+        fs::remove_file(f).unwrap();
+    }
+    let o = Command::new(bin()).arg("plot").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in &files {
+        assert!(f.exists());
+    }
+    // status lists both jobs as done
+    let o = Command::new(bin()).arg("status").arg(&out).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("2 done, 0 failed, 0 pending of 2 jobs"));
+}
+
+#[test]
+fn the_same_experiment_gives_the_same_numbers() {
+    let e = parse(SMALL);
+    let a = runner::execute(&e.jobs[0], 1, &|_, _| {});
+    let b = runner::execute(&e.jobs[0], 2, &|_, _| {});
+    assert_eq!(a.record.status, "ok");
+    assert_eq!(a.series, b.series, "1 and 2 threads give identical series");
+}
