@@ -248,6 +248,8 @@ fn killed_sweep_resumes_where_it_stopped() {
     while done(&out) < 2 && start.elapsed() < Duration::from_secs(120) {
         std::thread::sleep(Duration::from_millis(20));
     }
+    eprintln!("killing after {} jobs at {:?}", done(&out), start.elapsed());
+    assert!(child.try_wait().unwrap().is_none(), "the sweep ended before it could be killed");
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     let before = done(&out);
