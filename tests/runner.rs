@@ -139,7 +139,10 @@ fn bad_input_runs_nothing_and_exits_2() {
     let out = Command::new(bin()).arg("run").arg(&file).arg("--out").arg(dir.join("res")).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.starts_with("isphr-batch: ") && err.contains("bad.yaml:4:8: t_end: must be positive"), "{err}");
+    assert!(
+        err.starts_with("isphr-batch: ") && err.contains("bad.yaml:4:8: t_end: must be positive"),
+        "{err}"
+    );
     assert!(!dir.join("res").exists(), "nothing may be written for bad input");
 }
 
@@ -180,7 +183,10 @@ fn summary_ids(out: &Path) -> Vec<(String, String)> {
 fn a_failing_job_is_recorded_and_the_sweep_goes_on() {
     let dir = scratch("fail");
     // dt~ = 0.02 is 60 times the WCSPH step (CFL ≈ 3): it diverges within a few steps
-    let file = write_exp(&dir, &format!("{}axes:\n  dt: [0.0003, 0.02]\n", SMALL.replace("t_end: 0.05", "t_end: 0.2")));
+    let file = write_exp(
+        &dir,
+        &format!("{}axes:\n  dt: [0.0003, 0.02]\n", SMALL.replace("t_end: 0.05", "t_end: 0.2")),
+    );
     let out = dir.join("res");
     let o = Command::new(bin()).arg(&file).arg("--out").arg(&out).arg("--quiet").output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
@@ -190,7 +196,8 @@ fn a_failing_job_is_recorded_and_the_sweep_goes_on() {
     assert_eq!(rows.len(), 2);
     assert_eq!(rows.iter().filter(|r| r.1 == "ok").count(), 1);
     let df = store::read_parquet(&out.join("summary.parquet")).unwrap();
-    let reasons: Vec<String> = df.column("reason").unwrap().str().unwrap().no_null_iter().map(String::from).collect();
+    let reasons: Vec<String> =
+        df.column("reason").unwrap().str().unwrap().no_null_iter().map(String::from).collect();
     assert!(reasons.iter().any(|r| r.contains("diverged") && r.contains("step")), "{reasons:?}");
     // a plain rerun keeps the failure and runs nothing; --retry-failed runs it again
     let o = Command::new(bin()).arg(&file).arg("--out").arg(&out).output().unwrap();
@@ -206,12 +213,23 @@ fn interrupted_writes_leave_nothing_half_written_and_are_cleaned() {
     let out = dir.join("res");
     // a crash between writing and renaming leaves only a hidden temporary directory
     fs::create_dir_all(out.join("jobs").join(format!(".tmp-{}-999", e.jobs[0].id))).unwrap();
-    fs::write(out.join("jobs").join(format!(".tmp-{}-999", e.jobs[0].id)).join("job.json"), "{trunc").unwrap();
+    fs::write(out.join("jobs").join(format!(".tmp-{}-999", e.jobs[0].id)).join("job.json"), "{trunc")
+        .unwrap();
     assert!(runner::needs_run(&out, &e.jobs[0].id, false, false), "a temporary directory is not a result");
-    let opts = runner::SweepOptions { out: out.clone(), threads: 1, force: false, retry_failed: false, quiet: true, shard: None };
+    let opts = runner::SweepOptions {
+        out: out.clone(),
+        threads: 1,
+        force: false,
+        retry_failed: false,
+        quiet: true,
+        shard: None,
+    };
     let rep = runner::run_sweep(&e, &opts).unwrap();
     assert_eq!(rep.ran_ok, 1);
-    let names: Vec<String> = fs::read_dir(out.join("jobs")).unwrap().map(|d| d.unwrap().file_name().to_string_lossy().into()).collect();
+    let names: Vec<String> = fs::read_dir(out.join("jobs"))
+        .unwrap()
+        .map(|d| d.unwrap().file_name().to_string_lossy().into())
+        .collect();
     assert_eq!(names, vec![e.jobs[0].id.clone()], "leftovers removed, one complete job directory");
     assert!(store::job_is_valid_ok(&out, &e.jobs[0].id));
     // a corrupt table makes the job invalid, and it is rerun
@@ -242,7 +260,9 @@ fn killed_sweep_resumes_where_it_stopped() {
         .spawn()
         .unwrap();
     let done = |out: &Path| -> usize {
-        fs::read_dir(out.join("jobs")).map(|rd| rd.flatten().filter(|d| !d.file_name().to_string_lossy().starts_with('.')).count()).unwrap_or(0)
+        fs::read_dir(out.join("jobs"))
+            .map(|rd| rd.flatten().filter(|d| !d.file_name().to_string_lossy().starts_with('.')).count())
+            .unwrap_or(0)
     };
     let start = Instant::now();
     while done(&out) < 2 && start.elapsed() < Duration::from_secs(120) {
@@ -256,11 +276,15 @@ fn killed_sweep_resumes_where_it_stopped() {
     assert!((2..6).contains(&before), "killed after {before} jobs");
     // every directory that exists is complete and readable
     let e = spec::load(&file).unwrap();
-    let finished: Vec<String> = e.jobs.iter().filter(|j| store::job_dir(&out, &j.id).exists()).map(|j| j.id.clone()).collect();
+    let finished: Vec<String> =
+        e.jobs.iter().filter(|j| store::job_dir(&out, &j.id).exists()).map(|j| j.id.clone()).collect();
     for id in &finished {
         assert!(store::job_is_valid_ok(&out, id), "{id} half-written");
     }
-    let mtimes: Vec<_> = finished.iter().map(|id| fs::metadata(store::job_dir(&out, id).join("job.json")).unwrap().modified().unwrap()).collect();
+    let mtimes: Vec<_> = finished
+        .iter()
+        .map(|id| fs::metadata(store::job_dir(&out, id).join("job.json")).unwrap().modified().unwrap())
+        .collect();
     let o = Command::new(bin()).arg(&file).arg("--out").arg(&out).arg("--jobs").arg("2").output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = String::from_utf8_lossy(&o.stderr);
@@ -279,9 +303,21 @@ fn plotting_reads_stored_results_and_runs_no_solver() {
         "{SMALL}axes:\n  particles: [200, 800]\noutputs: {{interval: 0.01, snapshots: [0.05]}}\nfigures:\n  - {{kind: time_history, probe: x_front_over_l}}\n  - {{kind: convergence, metric: front_error_koshizuka_oka}}\n  - {{kind: snapshot, time: 0.05}}\n"
     );
     // to t~ = 0.45 so that the first reference points (T = 0.77, 0.84) are covered
-    let e = parse(&text.replace("t_end: 0.05", "t_end: 0.45").replace("[0.05]", "[0.45]").replace("time: 0.05", "time: 0.45"));
+    let e = parse(
+        &text
+            .replace("t_end: 0.05", "t_end: 0.45")
+            .replace("[0.05]", "[0.45]")
+            .replace("time: 0.05", "time: 0.45"),
+    );
     let out = dir.join("res");
-    let opts = runner::SweepOptions { out: out.clone(), threads: 2, force: false, retry_failed: false, quiet: true, shard: None };
+    let opts = runner::SweepOptions {
+        out: out.clone(),
+        threads: 2,
+        force: false,
+        retry_failed: false,
+        quiet: true,
+        shard: None,
+    };
     runner::run_sweep(&e, &opts).unwrap();
     let runs = runner::SOLVER_RUNS.load(std::sync::atomic::Ordering::SeqCst);
     let records = figures::records_from_summary(&out).unwrap();

@@ -2,7 +2,11 @@
 //! that turn probe series into error numbers (docs/method.md §12). Imports core only.
 
 pub mod dam_break;
+pub mod error_measures;
+pub mod laplacian_patch;
+pub mod patch_test;
 pub mod reference;
+pub mod sloshing_analytic;
 pub mod still_water;
 pub mod tank;
 
@@ -56,6 +60,29 @@ pub trait Case: Send + Sync {
     fn overlays(&self) -> Vec<Overlay> {
         Vec::new()
     }
+    /// Check the parameters without running (default: build the set-up).
+    fn validate(&self) -> Result<(), CaseError> {
+        self.setup().map(|_| ())
+    }
+    /// Cases without a time loop (the patch test) evaluate here; None for the others.
+    fn evaluate(&self) -> Option<Result<StaticOutput, CaseError>> {
+        None
+    }
+}
+
+/// The result of a case without a time loop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticOutput {
+    /// What stands in for the method in results (e.g. the operator name).
+    pub label: String,
+    /// Error numbers.
+    pub metrics: Vec<Metric>,
+    /// Particles used.
+    pub particles: usize,
+    /// Particle spacing s.
+    pub s: f64,
+    /// Per-particle tables (name, values), stored as `values.parquet`.
+    pub columns: Vec<(String, Vec<f64>)>,
 }
 
 /// A case's parameters do not give a valid set-up.

@@ -203,7 +203,10 @@ impl CellGrid {
             let yy = cy as i64 + dy;
             if yy >= 0 && (yy as usize) < self.ny {
                 let yy = yy as usize;
-                runs[k] = (self.cell_start[yy * self.nx + x0] as usize, self.cell_start[yy * self.nx + x1 + 1] as usize);
+                runs[k] = (
+                    self.cell_start[yy * self.nx + x0] as usize,
+                    self.cell_start[yy * self.nx + x1 + 1] as usize,
+                );
             }
         }
         runs

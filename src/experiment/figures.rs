@@ -57,6 +57,8 @@ pub struct Curve {
     pub points: Vec<(f64, f64)>,
     /// Drawing style.
     pub style: Style,
+    /// Vertical bars (x, low, high) drawn in the curve's colour (the spread over seeds).
+    pub bars: Vec<(f64, f64, f64)>,
 }
 
 /// A line plot.
@@ -74,6 +76,25 @@ pub struct LinePlot {
     pub log_y: bool,
     /// Curves.
     pub curves: Vec<Curve>,
+}
+
+/// Axis tick text with at most three significant digits (scientific outside 1e-3..1e5).
+fn tick(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if !(1e-3..1e5).contains(&a) {
+        let s = format!("{v:.1e}");
+        return s.replace(".0e", "e");
+    }
+    let digits = (2 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 fn range(values: impl Iterator<Item = f64>, log: bool) -> Option<(f64, f64)> {
@@ -104,7 +125,10 @@ where
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing failed: {e:?}");
     root.fill(&WHITE).map_err(err)?;
     let xs = plot.curves.iter().flat_map(|c| c.points.iter().map(|p| p.0));
-    let ys = plot.curves.iter().flat_map(|c| c.points.iter().map(|p| p.1));
+    let ys = plot
+        .curves
+        .iter()
+        .flat_map(|c| c.points.iter().map(|p| p.1).chain(c.bars.iter().flat_map(|b| [b.1, b.2])));
     let (x0, x1) = range(xs, plot.log_x).unwrap_or((0.0, 1.0));
     let (y0, y1) = range(ys, plot.log_y).unwrap_or((0.0, 1.0));
     let mut builder = ChartBuilder::on(root);
@@ -116,6 +140,10 @@ where
                 .configure_mesh()
                 .x_desc(plot.x_label.as_str())
                 .y_desc(plot.y_label.as_str())
+                .x_labels(8)
+                .y_labels(8)
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
                 .label_style(("sans-serif", 15))
                 .axis_desc_style(("sans-serif", 17))
                 .light_line_style(RGBColor(235, 235, 235))
@@ -135,6 +163,18 @@ where
                     })
                     .collect();
                 let style = ShapeStyle::from(&color).stroke_width(2);
+                for &(x, lo, hi) in &c.bars {
+                    let ok = x.is_finite()
+                        && lo.is_finite()
+                        && hi.is_finite()
+                        && (!plot.log_x || x > 0.0)
+                        && (!plot.log_y || lo > 0.0);
+                    if ok {
+                        chart
+                            .draw_series(std::iter::once(PathElement::new(vec![(x, lo), (x, hi)], style)))
+                            .map_err(err)?;
+                    }
+                }
                 match c.style {
                     Style::Line => {
                         chart
@@ -287,6 +327,118 @@ where
 enum Figure {
     Lines(LinePlot),
     Scatter(ScatterPlot),
+    Bars(BarPlot),
+}
+
+/// Points sorted by x, as one curve.
+fn sorted_curve(label: &str, mut pts: Vec<(f64, f64)>) -> Option<Curve> {
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    (!pts.is_empty()).then(|| Curve {
+        label: label.into(),
+        points: pts,
+        style: Style::LineMarkers,
+        bars: Vec::new(),
+    })
+}
+
+/// Points with equal x averaged (the spread over seeds as min–max bars), sorted by x.
+fn averaged_curve(label: &str, mut pts: Vec<(f64, f64)>) -> Option<Curve> {
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut points = Vec::new();
+    let mut bars = Vec::new();
+    let mut k = 0;
+    while k < pts.len() {
+        let x = pts[k].0;
+        let group: Vec<f64> = pts[k..]
+            .iter()
+            .take_while(|p| (p.0 - x).abs() <= 1e-12 * x.abs().max(1e-300))
+            .map(|p| p.1)
+            .collect();
+        k += group.len();
+        let mean = group.iter().sum::<f64>() / group.len() as f64;
+        points.push((x, mean));
+        if group.len() > 1 {
+            bars.push((x, group[0], group[group.len() - 1]));
+        }
+    }
+    (!points.is_empty()).then(|| Curve { label: label.into(), points, style: Style::LineMarkers, bars })
+}
+
+/// Grouped bars: for each set (method) the per-job bin counts.
+#[derive(Debug, Clone)]
+pub struct BarPlot {
+    /// Title.
+    pub title: String,
+    /// x label.
+    pub x_label: String,
+    /// y label.
+    pub y_label: String,
+    /// Bin width.
+    pub bin_width: f64,
+    /// (label, counts per job per bin).
+    pub sets: Vec<(String, Vec<Vec<f64>>)>,
+}
+
+fn draw_bars<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &BarPlot) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing failed: {e:?}");
+    root.fill(&WHITE).map_err(err)?;
+    let bins = plot.sets.iter().map(|s| s.1.first().map_or(0, |c| c.len())).max().unwrap_or(0);
+    let ymax = plot.sets.iter().flat_map(|s| s.1.iter().flatten().copied()).fold(1.0, f64::max) * 1.08;
+    let x1 = bins as f64 * plot.bin_width;
+    let mut chart = ChartBuilder::on(root)
+        .caption(&plot.title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..x1, 0.0..ymax)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(plot.x_label.as_str())
+        .y_desc(plot.y_label.as_str())
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err)?;
+    let nsets = plot.sets.len().max(1) as f64;
+    let width = plot.bin_width * 0.8 / nsets;
+    for (k, (label, jobs)) in plot.sets.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let mut rects = Vec::new();
+        let mut whiskers = Vec::new();
+        for b in 0..bins {
+            let vals: Vec<f64> = jobs.iter().map(|c| c[b]).collect();
+            let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+            let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let x0 = b as f64 * plot.bin_width + 0.1 * plot.bin_width + k as f64 * width;
+            rects.push(Rectangle::new([(x0, 0.0), (x0 + width, mean)], color.filled()));
+            if jobs.len() > 1 {
+                let xm = x0 + 0.5 * width;
+                whiskers.push(PathElement::new(vec![(xm, lo), (xm, hi)], BLACK.stroke_width(1)));
+            }
+        }
+        chart
+            .draw_series(rects)
+            .map_err(err)?
+            .label(format!("{label} ({} jobs)", jobs.len()))
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], color.filled()));
+        chart.draw_series(whiskers).map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
 }
 
 fn save(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
@@ -294,7 +446,7 @@ fn save(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
     let png = PathBuf::from(format!("{}.png", stem.display()));
     let svg = PathBuf::from(format!("{}.svg", stem.display()));
     let size = match fig {
-        Figure::Lines(_) => (900, 600),
+        Figure::Lines(_) | Figure::Bars(_) => (900, 600),
         Figure::Scatter(p) => {
             let n = p.panels.len().max(1);
             let cols = (n as f64).sqrt().ceil() as u32;
@@ -307,6 +459,7 @@ fn save(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
         match fig {
             Figure::Lines(p) => draw_line_plot(&root, p)?,
             Figure::Scatter(p) => draw_scatter(&root, p)?,
+            Figure::Bars(p) => draw_bars(&root, p)?,
         }
     }
     {
@@ -314,6 +467,7 @@ fn save(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
         match fig {
             Figure::Lines(p) => draw_line_plot(&root, p)?,
             Figure::Scatter(p) => draw_scatter(&root, p)?,
+            Figure::Bars(p) => draw_bars(&root, p)?,
         }
     }
     Ok(vec![png, svg])
@@ -325,6 +479,12 @@ pub fn describe(column: &str) -> String {
         "x_front_over_l" => "surge front X_f / L".into(),
         "y_top_over_h" => "column height Y_t / H".into(),
         "front_error_martin_moyce" => "mean relative front error vs Martin & Moyce".into(),
+        "e_ave" => "average relative error E_r,ave".into(),
+        "e_max" => "maximum relative error E_r,max".into(),
+        "e_rms" => "RMS relative error".into(),
+        "error" => "relative error |∇²f_c − ∇²f_a| / (80π²)".into(),
+        "k" => "disorder k".into(),
+        "cells" => "cells per side n (s = 1/n)".into(),
         c if c.starts_with('p') && c.len() <= 3 => format!("{c} / (ρ g H)"),
         c => c.replace('_', " "),
     }
@@ -387,6 +547,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
         let (fig, stem) = match spec {
             FigureSpec::TimeHistory { probe, group_by, filter, name } => {
                 let mut curves = Vec::new();
+                let mut references = Vec::new();
                 let mut overlays_done = false;
                 let mut sel: Vec<&&JobRecord> = ok.iter().filter(|r| matches(r, filter)).collect();
                 sel.sort_by_key(|r| r.index);
@@ -404,20 +565,23 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                         label,
                         points: series.t_tilde.iter().copied().zip(col.iter().copied()).collect(),
                         style: Style::Line,
+                        bars: Vec::new(),
                     });
                     if !overlays_done {
                         if let Ok(case) = registry::make_case(&r.case, &r.case_params) {
                             for o in case.overlays().into_iter().filter(|o| &o.probe == probe) {
-                                curves.push(Curve {
+                                references.push(Curve {
                                     label: o.label,
                                     points: o.points,
                                     style: Style::Markers,
+                                    bars: Vec::new(),
                                 });
                             }
                         }
                         overlays_done = true;
                     }
                 }
+                curves.extend(references);
                 let plot = LinePlot {
                     title: format!("{} against time", describe(probe)),
                     x_label: "t~ (time × √(g / L_ref))".into(),
@@ -437,7 +601,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                 methods.dedup();
                 let mut curves = Vec::new();
                 for m in methods {
-                    let mut pts: Vec<(f64, f64)> = ok
+                    let pts: Vec<(f64, f64)> = ok
                         .iter()
                         .filter(|r| r.method == m && matches(r, filter))
                         .filter_map(|r| {
@@ -445,9 +609,9 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                             Some((if cpu { r.cpu_s } else { r.s }, y))
                         })
                         .collect();
-                    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    if !pts.is_empty() {
-                        curves.push(Curve { label: m.to_string(), points: pts, style: Style::LineMarkers });
+                    // CPU times differ between repeats, so only spacing groups average
+                    if let Some(c) = if cpu { sorted_curve(m, pts) } else { averaged_curve(m, pts) } {
+                        curves.push(c);
                     }
                 }
                 let plot = LinePlot {
@@ -464,6 +628,63 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                 };
                 let default = if cpu { format!("cpu_{metric}") } else { format!("convergence_{metric}") };
                 (Figure::Lines(plot), name.clone().unwrap_or(default))
+            }
+            FigureSpec::MetricVsParameter { metric, x, log_x, log_y, filter, name } => {
+                let mut methods: Vec<&str> = ok.iter().map(|r| r.method.as_str()).collect();
+                methods.sort();
+                methods.dedup();
+                let mut curves = Vec::new();
+                for m in methods {
+                    let pts: Vec<(f64, f64)> = ok
+                        .iter()
+                        .filter(|r| r.method == m && matches(r, filter))
+                        .filter_map(|r| {
+                            Some((param(r, x)?.as_f64()?, r.metrics.get(metric).copied().flatten()?))
+                        })
+                        .collect();
+                    if let Some(c) = averaged_curve(m, pts) {
+                        curves.push(c);
+                    }
+                }
+                let plot = LinePlot {
+                    title: format!("{} against {x}", describe(metric)),
+                    x_label: describe(x),
+                    y_label: describe(metric),
+                    log_x: *log_x,
+                    log_y: *log_y,
+                    curves,
+                };
+                (Figure::Lines(plot), name.clone().unwrap_or_else(|| format!("{metric}_vs_{x}")))
+            }
+            FigureSpec::Histogram { column, bin_width, bins, filter, name } => {
+                let mut methods: Vec<&str> = ok.iter().map(|r| r.method.as_str()).collect();
+                methods.sort();
+                methods.dedup();
+                let mut sets = Vec::new();
+                for m in methods {
+                    let mut per_job: Vec<Vec<f64>> = Vec::new();
+                    for r in ok.iter().filter(|r| r.method == m && matches(r, filter)) {
+                        let df = store::read_parquet(&store::job_dir(out, &r.id).join("values.parquet"))?;
+                        let v: Vec<f64> = df.column(column)?.f64()?.no_null_iter().collect();
+                        let mut counts = vec![0.0; *bins];
+                        for e in v {
+                            let b = ((e / bin_width).floor().max(0.0) as usize).min(bins - 1);
+                            counts[b] += 1.0;
+                        }
+                        per_job.push(counts);
+                    }
+                    if !per_job.is_empty() {
+                        sets.push((m.to_string(), per_job));
+                    }
+                }
+                let plot = BarPlot {
+                    title: format!("histogram of {}", describe(column)),
+                    x_label: format!("{} (bins of {})", describe(column), bin_width),
+                    y_label: "particles (mean over jobs; whiskers: min–max)".into(),
+                    bin_width: *bin_width,
+                    sets,
+                };
+                (Figure::Bars(plot), name.clone().unwrap_or_else(|| format!("histogram_{column}")))
             }
             FigureSpec::Snapshot { time, filter, name } => {
                 let mut panels = Vec::new();
@@ -504,6 +725,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
         let empty = match &fig {
             Figure::Lines(p) => p.curves.is_empty(),
             Figure::Scatter(p) => p.panels.is_empty(),
+            Figure::Bars(p) => p.sets.is_empty(),
         };
         if empty {
             eprintln!("figure {stem}: no data (no finished job matches), skipped");

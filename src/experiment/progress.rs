@@ -21,6 +21,7 @@ pub struct Progress {
     total: usize,
     done: Mutex<usize>,
     started: Instant,
+    last_line: Mutex<Instant>,
 }
 
 /// One running job's display.
@@ -55,7 +56,15 @@ impl Progress {
         if !quiet {
             eprintln!("{total} jobs to run, {skipped} already done");
         }
-        Self { multi, sweep, plain, total, done: Mutex::new(0), started: Instant::now() }
+        Self {
+            multi,
+            sweep,
+            plain,
+            total,
+            done: Mutex::new(0),
+            started: Instant::now(),
+            last_line: Mutex::new(Instant::now()),
+        }
     }
 
     /// A bar for a job that starts now.
@@ -68,7 +77,7 @@ impl Progress {
             b.set_prefix(job.id.clone());
             b
         });
-        if self.plain {
+        if self.plain && self.total <= 64 {
             eprintln!("start {} ({} steps)", job.id, job.n_steps());
         }
         JobBar {
@@ -99,8 +108,21 @@ impl Progress {
             Some(m) => {
                 let _ = m.println(line);
             }
-            None if self.plain => eprintln!("{line} [{:.0} s elapsed]", self.started.elapsed().as_secs_f64()),
+            // large sweeps of short jobs: every failure, but only every 5 s a line for success
+            None if self.plain && (!ok || self.total <= 64 || *done == self.total || self.log_due()) => {
+                eprintln!("{line} [{:.0} s elapsed]", self.started.elapsed().as_secs_f64())
+            }
             None => {}
+        }
+    }
+
+    fn log_due(&self) -> bool {
+        let mut last = self.last_line.lock().unwrap();
+        if last.elapsed() >= Duration::from_secs(5) {
+            *last = Instant::now();
+            true
+        } else {
+            false
         }
     }
 

@@ -6,13 +6,19 @@ use serde::Serialize;
 use serde_yaml::{Mapping, Value};
 
 use crate::cases::dam_break::{DamBreak, DamBreakParams};
+use crate::cases::laplacian_patch::{LaplacianPatch, LaplacianPatchParams};
 use crate::cases::still_water::{StillWater, StillWaterParams};
 use crate::cases::Case;
 use crate::methods::wcsph::{Wcsph, WcsphParams};
 use crate::methods::Method;
 
 /// Case names, as written in experiment files.
-pub const CASES: &[&str] = &["dam_break", "still_water"];
+pub const CASES: &[&str] = &["dam_break", "still_water", "laplacian_patch"];
+
+/// Cases without a time loop: their jobs take no method, dt or t_end.
+pub fn is_static_case(name: &str) -> bool {
+    name == "laplacian_patch"
+}
 /// Method names, as written in experiment files.
 pub const METHODS: &[&str] = &["wcsph"];
 
@@ -51,6 +57,7 @@ pub fn case_defaults(name: &str) -> Option<Mapping> {
     Some(match name {
         "dam_break" => to_mapping(&DamBreakParams::default()),
         "still_water" => to_mapping(&StillWaterParams::default()),
+        "laplacian_patch" => to_mapping(&LaplacianPatchParams::default()),
         _ => return None,
     })
 }
@@ -60,6 +67,7 @@ pub fn resolve_case(name: &str, params: &Mapping) -> Result<Mapping, ParamError>
     match name {
         "dam_break" => resolve::<DamBreakParams>(params).map(|r| r.1),
         "still_water" => resolve::<StillWaterParams>(params).map(|r| r.1),
+        "laplacian_patch" => resolve::<LaplacianPatchParams>(params).map(|r| r.1),
         _ => Err(ParamError { path: String::new(), message: format!("unknown case `{name}`") }),
     }
 }
@@ -69,6 +77,7 @@ pub fn make_case(name: &str, params: &Mapping) -> Result<Box<dyn Case>, ParamErr
     Ok(match name {
         "dam_break" => Box::new(DamBreak { params: resolve(params)?.0 }),
         "still_water" => Box::new(StillWater { params: resolve(params)?.0 }),
+        "laplacian_patch" => Box::new(LaplacianPatch { params: resolve(params)?.0 }),
         _ => return Err(ParamError { path: String::new(), message: format!("unknown case `{name}`") }),
     })
 }

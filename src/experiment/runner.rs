@@ -12,7 +12,6 @@ use std::sync::Mutex;
 use std::time::{Instant, SystemTime};
 
 use anyhow::{Context, Result};
-use rayon::prelude::*;
 
 use super::progress::Progress;
 use super::registry;
@@ -46,6 +45,8 @@ pub struct Executed {
     pub series: Option<crate::core::probes::Series>,
     /// Snapshots.
     pub snapshots: Vec<crate::core::probes::Snapshot>,
+    /// Per-particle tables of a case without a time loop.
+    pub columns: Vec<(String, Vec<f64>)>,
 }
 
 fn blank_record(job: &Job, threads: usize) -> JobRecord {
@@ -59,6 +60,7 @@ fn blank_record(job: &Job, threads: usize) -> JobRecord {
         case_params: job.case_params.clone(),
         method_params: job.method_params.clone(),
         axis_values: job.axis_values.clone(),
+        static_case: job.static_case,
         status: "failed".into(),
         reason: String::new(),
         wall_s: 0.0,
@@ -86,12 +88,12 @@ fn blank_record(job: &Job, threads: usize) -> JobRecord {
 pub fn execute(job: &Job, threads: usize, progress: &(dyn Fn(u64, f64) + Sync)) -> Executed {
     let mut record = blank_record(job, threads);
     let result = catch_unwind(AssertUnwindSafe(|| execute_inner(job, threads, progress, &mut record)));
-    let (series, snapshots) = match result {
-        Ok(Ok((series, snaps))) => (series, snaps),
+    let (series, snapshots, columns) = match result {
+        Ok(Ok(out)) => out,
         Ok(Err(e)) => {
             record.status = "failed".into();
             record.reason = format!("{e:#}");
-            (None, Vec::new())
+            (None, Vec::new(), Vec::new())
         }
         Err(panic) => {
             let msg = panic
@@ -101,14 +103,15 @@ pub fn execute(job: &Job, threads: usize, progress: &(dyn Fn(u64, f64) + Sync)) 
                 .unwrap_or_else(|| "unknown panic".into());
             record.status = "failed".into();
             record.reason = format!("panic: {msg}");
-            (None, Vec::new())
+            (None, Vec::new(), Vec::new())
         }
     };
     record.finished = now_rfc3339();
-    Executed { record, series, snapshots }
+    Executed { record, series, snapshots, columns }
 }
 
-type Outputs = (Option<crate::core::probes::Series>, Vec<crate::core::probes::Snapshot>);
+type Outputs =
+    (Option<crate::core::probes::Series>, Vec<crate::core::probes::Snapshot>, Vec<(String, Vec<f64>)>);
 
 fn execute_inner(
     job: &Job,
@@ -119,6 +122,23 @@ fn execute_inner(
     SOLVER_RUNS.fetch_add(1, Ordering::SeqCst);
     let case = registry::make_case(&job.case, &job.case_params)
         .map_err(|e| anyhow::anyhow!("{}: {}", e.path, e.message))?;
+    if let Some(result) = case.evaluate() {
+        let start = Instant::now();
+        let cpu0 = thread_cpu_seconds();
+        let out = result?;
+        record.wall_s = start.elapsed().as_secs_f64();
+        record.cpu_s = thread_cpu_seconds() - cpu0;
+        record.t_assembly = record.wall_s;
+        record.steps = 1;
+        record.fluid_particles = out.particles;
+        record.total_particles = out.particles;
+        record.s = out.s;
+        for (name, v) in out.metrics {
+            record.metrics.insert(name, v.is_finite().then_some(v));
+        }
+        record.status = "ok".into();
+        return Ok((None, Vec::new(), out.columns));
+    }
     let mut method = registry::make_method(&job.method, &job.method_params)
         .map_err(|e| anyhow::anyhow!("{}: {}", e.path, e.message))?;
     let setup = case.setup()?;
@@ -189,7 +209,7 @@ fn execute_inner(
             record.reason = e.to_string();
         }
     }
-    Ok((Some(out.series), out.snapshots))
+    Ok((Some(out.series), out.snapshots, Vec::new()))
 }
 
 /// CPU seconds of the threads running this job: the caller's thread when serial, else the
@@ -298,23 +318,40 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepReport> {
     let inner = (threads / concurrent).max(1);
     let progress = Progress::new(todo.len(), report.skipped, opts.quiet);
     let results: Mutex<Vec<(String, bool, String)>> = Mutex::new(Vec::new());
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(concurrent).build()?;
+    // `concurrent` rayon workers each take the next job from a shared counter (in plan order),
+    // so a worker never nests one job inside another on its stack
+    let next = AtomicUsize::new(0);
     let write_errors: Mutex<Vec<String>> = Mutex::new(Vec::new());
-    pool.install(|| {
-        todo.par_iter().with_max_len(1).for_each(|job| {
-            let bar = progress.start_job(job);
-            let start = Instant::now();
-            let n = job.n_steps();
-            let exec = execute(job, inner, &|k, t| bar.tick(k, n, t, start));
-            let ok = exec.record.status == "ok";
-            let files =
-                JobFiles { record: &exec.record, series: exec.series.as_ref(), snapshots: &exec.snapshots };
-            if let Err(e) = store::write_job(&opts.out, &files) {
-                write_errors.lock().unwrap().push(format!("{}: cannot write results: {e:#}", job.id));
-            }
-            progress.finish_job(bar, job, ok, &exec.record.reason, exec.record.wall_s);
-            results.lock().unwrap().push((job.id.clone(), ok, exec.record.reason.clone()));
-        });
+    let worker = || loop {
+        let k = next.fetch_add(1, Ordering::SeqCst);
+        let Some(job) = todo.get(k) else { break };
+        let bar = progress.start_job(job);
+        let start = Instant::now();
+        let n = job.n_steps();
+        let exec = execute(job, inner, &|k, t| bar.tick(k, n, t, start));
+        let ok = exec.record.status == "ok";
+        let files = JobFiles {
+            record: &exec.record,
+            series: exec.series.as_ref(),
+            snapshots: &exec.snapshots,
+            columns: &exec.columns,
+        };
+        if let Err(e) = store::write_job(&opts.out, &files) {
+            write_errors.lock().unwrap().push(format!("{}: cannot write results: {e:#}", job.id));
+        }
+        progress.finish_job(bar, job, ok, &exec.record.reason, exec.record.wall_s);
+        results.lock().unwrap().push((job.id.clone(), ok, exec.record.reason.clone()));
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(concurrent)
+        .stack_size(64 << 20)
+        .thread_name(|w| format!("isphr-worker-{w}"))
+        .build()
+        .context("cannot build the sweep's thread pool")?;
+    pool.scope(|s| {
+        for _ in 0..concurrent {
+            s.spawn(|_| worker());
+        }
     });
     progress.finish();
     let errs = write_errors.into_inner().unwrap();

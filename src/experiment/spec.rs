@@ -88,6 +88,42 @@ pub enum FigureSpec {
         #[serde(default)]
         name: Option<String>,
     },
+    /// A metric against any parameter (e.g. the patch test's `k`), one line per method; jobs
+    /// that differ only in other parameters (seeds) are averaged, with their min–max as bars.
+    MetricVsParameter {
+        /// Metric (summary column).
+        metric: String,
+        /// Parameter on the x axis.
+        x: String,
+        /// Logarithmic x axis.
+        #[serde(default)]
+        log_x: bool,
+        /// Logarithmic y axis.
+        #[serde(default = "yes")]
+        log_y: bool,
+        /// Keep only jobs with these parameter values.
+        #[serde(default)]
+        filter: Mapping,
+        /// File stem.
+        #[serde(default)]
+        name: Option<String>,
+    },
+    /// Histogram of a per-particle table column (e.g. the patch test's `error`), bars per
+    /// method, averaged over the matching jobs (seeds) with their min–max as whiskers.
+    Histogram {
+        /// Column of values.parquet.
+        column: String,
+        /// Bin width (values are binned from 0).
+        bin_width: f64,
+        /// Number of bins; values beyond the last bin are counted in it.
+        bins: usize,
+        /// Keep only jobs with these parameter values.
+        #[serde(default)]
+        filter: Mapping,
+        /// File stem.
+        #[serde(default)]
+        name: Option<String>,
+    },
     /// Particles at the snapshot nearest `time` (t~), coloured by pressure, one panel per job.
     Snapshot {
         /// t~ of the snapshot.
@@ -99,6 +135,10 @@ pub enum FigureSpec {
         #[serde(default)]
         name: Option<String>,
     },
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// What to record.
@@ -142,12 +182,14 @@ struct RawExperiment {
     #[serde(default)]
     description: Option<String>,
     case: CaseEntry,
+    #[serde(default)]
     methods: Vec<Value>,
     #[serde(default)]
     axes: Mapping,
     #[serde(default)]
     zip: Vec<Vec<String>>,
-    t_end: f64,
+    #[serde(default)]
+    t_end: Option<f64>,
     #[serde(default)]
     outputs: Outputs,
     #[serde(default)]
@@ -177,6 +219,8 @@ pub struct Job {
     pub outputs: Outputs,
     /// The axis values that made this job, in axis order (for tables and labels).
     pub axis_values: Vec<(String, Value)>,
+    /// A case without a time loop (the patch test): one evaluation, no dt or t_end.
+    pub static_case: bool,
 }
 
 impl Job {
@@ -193,8 +237,11 @@ impl Job {
         canonical_text(&Value::Mapping(m))
     }
 
-    /// Number of steps: round(t_end / dt~).
+    /// Number of steps: round(t_end / dt~) (1 for a case without a time loop).
     pub fn n_steps(&self) -> u64 {
+        if self.static_case {
+            return 1;
+        }
         (self.t_end / self.dt_tilde).round().max(1.0) as u64
     }
 }
@@ -399,10 +446,21 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
     if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) || raw.name.starts_with('.') {
         return Err(cx.err_value("name", "must be a non-empty name without slashes or a leading dot"));
     }
-    positive(cx, "t_end", raw.t_end)?;
+    let static_case = registry::is_static_case(&raw.case.name);
+    let t_end = match (raw.t_end, static_case) {
+        (Some(t), false) => {
+            positive(cx, "t_end", t)?;
+            t
+        }
+        (None, false) => return Err(cx.err("", "missing field `t_end`")),
+        (Some(_), true) => {
+            return Err(cx.err("t_end", format!("case `{}` has no time loop: remove `t_end`", raw.case.name)))
+        }
+        (None, true) => 0.0,
+    };
     positive(cx, "outputs.interval", raw.outputs.interval)?;
     for (k, &t) in raw.outputs.snapshots.iter().enumerate() {
-        if !(t >= 0.0 && t <= raw.t_end) {
+        if !(t >= 0.0 && t <= t_end) {
             return Err(
                 cx.err_value(&format!("outputs.snapshots[{k}]"), format!("must lie in [0, t_end], got {t}"))
             );
@@ -419,7 +477,16 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
     registry::resolve_case(case_name, &raw.case.params)
         .map_err(|e| cx.err(&join("case.params", &e.path), improve_message(&e.message)))?;
     // methods
-    if raw.methods.is_empty() {
+    if static_case && !raw.methods.is_empty() {
+        return Err(cx.err(
+            "methods",
+            format!(
+                "case `{}` evaluates operators, not methods: sweep its `operator` parameter instead",
+                raw.case.name
+            ),
+        ));
+    }
+    if !static_case && raw.methods.is_empty() {
         return Err(cx.err_value("methods", "needs at least one method"));
     }
     let mut methods: Vec<MethodEntry> = Vec::new();
@@ -567,13 +634,16 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             },
         }
     }
-    // expand per method
+    // expand per method (one pseudo-method, resolved from the case, for a static case)
     let mut jobs: Vec<Job> = Vec::new();
     let mut seen_ids: BTreeMap<String, usize> = BTreeMap::new();
+    if static_case {
+        methods.push(MethodEntry { name: String::new(), dt: Some(1.0), params: Mapping::new() });
+    }
     for m in &methods {
         let applies = |a: usize| match axes[a].2 {
             Target::Dt | Target::Case => true,
-            Target::Method => method_keys[&m.name].iter().any(|k| *k == axes[a].0),
+            Target::Method => method_keys.get(&m.name).is_some_and(|ks| ks.iter().any(|k| *k == axes[a].0)),
         };
         let my_factors: Vec<Vec<usize>> = factors
             .iter()
@@ -628,7 +698,12 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
                 };
                 cx.err_value(&path, improve_message(&e.message))
             })?;
-            let method_resolved = registry::resolve_method(&m.name, &method_params).map_err(|e| {
+            let method_resolved = if static_case {
+                Ok(Mapping::new())
+            } else {
+                registry::resolve_method(&m.name, &method_params)
+            };
+            let method_resolved = method_resolved.map_err(|e| {
                 let top = e.path.split(['.', '[']).next().unwrap_or("").to_string();
                 let path = if axes.iter().any(|a| a.0 == top) { value_path(&top) } else { "methods".into() };
                 cx.err_value(&path, improve_message(&e.message))
@@ -636,7 +711,7 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             // the case must be able to build its geometry
             let case =
                 registry::make_case(case_name, &case_resolved).map_err(|e| cx.err("case", e.message))?;
-            if let Err(e) = case.setup() {
+            if let Err(e) = case.validate() {
                 let msg = e.to_string();
                 let field = match &e {
                     crate::cases::CaseError::NoLattice { .. } => "particles".to_string(),
@@ -658,17 +733,24 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
                     ),
                 ));
             };
+            // a static case names its jobs by what it evaluates (the patch test: the operator)
+            let method_name = if static_case {
+                case_resolved.get("operator").and_then(|v| v.as_str()).unwrap_or(case_name).to_string()
+            } else {
+                m.name.clone()
+            };
             let mut job = Job {
                 id: String::new(),
                 index: 0,
-                method: m.name.clone(),
+                method: method_name,
                 method_params: method_resolved,
                 case: case_name.to_string(),
                 case_params: case_resolved,
-                dt_tilde: dt,
-                t_end: raw.t_end,
+                dt_tilde: if static_case { 0.0 } else { dt },
+                t_end,
                 outputs: raw.outputs.clone(),
                 axis_values,
+                static_case,
             };
             job.id = format!("{}-{:012x}", job.method, fnv1a64(job.canonical().as_bytes()) >> 16);
             if seen_ids.contains_key(&job.id) {
@@ -685,6 +767,8 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             FigureSpec::TimeHistory { filter, .. }
             | FigureSpec::Convergence { filter, .. }
             | FigureSpec::ErrorVsCpu { filter, .. }
+            | FigureSpec::MetricVsParameter { filter, .. }
+            | FigureSpec::Histogram { filter, .. }
             | FigureSpec::Snapshot { filter, .. } => filter,
         };
         for key in filter.keys() {

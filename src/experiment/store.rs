@@ -41,6 +41,9 @@ pub struct JobRecord {
     pub method_params: serde_yaml::Mapping,
     /// The axis values that made the job.
     pub axis_values: Vec<(String, serde_yaml::Value)>,
+    /// A case without a time loop (no series or snapshots; per-particle `values.parquet`).
+    #[serde(default)]
+    pub static_case: bool,
     /// `ok` or `failed`.
     pub status: String,
     /// Why it failed (empty when ok).
@@ -91,6 +94,8 @@ pub struct JobFiles<'a> {
     pub series: Option<&'a Series>,
     /// Snapshots.
     pub snapshots: &'a [Snapshot],
+    /// Per-particle tables of a case without a time loop.
+    pub columns: &'a [(String, Vec<f64>)],
 }
 
 /// Directory of job `id` under `out`.
@@ -186,7 +191,14 @@ pub fn write_job(out: &Path, files: &JobFiles) -> Result<()> {
     if let Some(series) = files.series {
         write_parquet(&tmp.join("series.parquet"), &mut series_frame(series)?)?;
     }
-    write_parquet(&tmp.join("snapshots.parquet"), &mut snapshots_frame(files.snapshots)?)?;
+    if !files.record.static_case {
+        write_parquet(&tmp.join("snapshots.parquet"), &mut snapshots_frame(files.snapshots)?)?;
+    }
+    if !files.columns.is_empty() {
+        let height = files.columns[0].1.len();
+        let cols = files.columns.iter().map(|(n, v)| Column::new(n.as_str().into(), v.clone())).collect();
+        write_parquet(&tmp.join("values.parquet"), &mut DataFrame::new(height, cols)?)?;
+    }
     // job.json last: its presence inside a renamed directory marks a complete job
     let json = serde_json::to_vec_pretty(files.record)?;
     let mut f = fs::File::create(tmp.join("job.json"))?;
@@ -246,8 +258,10 @@ pub fn job_is_valid_ok(out: &Path, id: &str) -> bool {
         return false;
     }
     let dir = job_dir(out, id);
-    let series_ok = !dir.join("series.parquet").exists() || read_parquet(&dir.join("series.parquet")).is_ok();
-    series_ok && read_parquet(&dir.join("snapshots.parquet")).is_ok()
+    let readable = |name: &str| !dir.join(name).exists() || read_parquet(&dir.join(name)).is_ok();
+    let snapshots_ok =
+        if rec.static_case { true } else { read_parquet(&dir.join("snapshots.parquet")).is_ok() };
+    readable("series.parquet") && readable("values.parquet") && snapshots_ok
 }
 
 /// Remove leftovers of interrupted writes (`jobs/.tmp-*`, `jobs/.old-*`).

@@ -41,7 +41,15 @@ pub struct WcsphParams {
 
 impl Default for WcsphParams {
     fn default() -> Self {
-        Self { gamma: 7.0, c0_factor: 10.0, av_alpha: 0.3, av_beta: 0.0, xsph_eps: 0.01, eta2_over_h2: 0.01, clamp_boundary_density: true }
+        Self {
+            gamma: 7.0,
+            c0_factor: 10.0,
+            av_alpha: 0.3,
+            av_beta: 0.0,
+            xsph_eps: 0.01,
+            eta2_over_h2: 0.01,
+            clamp_boundary_density: true,
+        }
     }
 }
 
