@@ -27,6 +27,12 @@ impl CubicSpline {
         Self::new(h_over_s * s)
     }
 
+    /// Normalisation α_d = 15/(7πh²) (1/m²).
+    #[inline]
+    pub fn alpha_d(&self) -> f64 {
+        self.alpha_d
+    }
+
     /// Support radius 2h (m).
     #[inline]
     pub fn support(&self) -> f64 {
@@ -83,13 +89,15 @@ impl CubicSpline {
     /// limits; zero beyond 2h.
     #[inline(always)]
     pub fn w_and_grad_factor(&self, r: f64) -> (f64, f64) {
+        // comparisons rather than f64::max, so that lanes of a pair loop vectorise (no NaN here)
+        let pos = |v: f64| if v > 0.0 { v } else { 0.0 };
         let q = r * self.inv_h;
-        let t2 = (2.0 - q).max(0.0);
-        let t1 = (1.0 - q).max(0.0);
+        let t2 = pos(2.0 - q);
+        let t1 = pos(1.0 - q);
         let w = self.alpha_d * (t2 * t2 * t2 - 4.0 * t1 * t1 * t1) * (1.0 / 6.0);
         let c = self.alpha_d * self.inv_h * self.inv_h;
         let inner = -2.0 + 1.5 * q;
-        let outer = -0.5 * t2 * t2 / q.max(1e-300);
+        let outer = -0.5 * t2 * t2 / if q > 1e-300 { q } else { 1e-300 };
         let f = c * if q < 1.0 { inner } else { outer };
         (w, f)
     }

@@ -95,6 +95,7 @@ pub struct Wcsph {
     p_over_rho2: Vec<f64>,
     fluid_mask: Vec<f64>,
     packed: Vec<PairData>,
+    avx2: bool,
 }
 
 impl Wcsph {
@@ -113,6 +114,7 @@ impl Wcsph {
             p_over_rho2: Vec::new(),
             fluid_mask: Vec::new(),
             packed: Vec::new(),
+            avx2: has_avx2_fma() && std::env::var_os("ISPHR_NO_AVX2").is_none(),
         }
     }
 
@@ -121,37 +123,67 @@ impl Wcsph {
         self.c0
     }
 
-    fn update_pressure(&mut self, sys: &mut System) {
+    /// Set ρ, u, x to `(ρ, u, x)^n + factor · rates` (factor 0 keeps the state), then clamp
+    /// the boundary densities, update the Tait pressure and pack the pair-loop data: one
+    /// fused pass over the particles, parallel when the system has threads.
+    fn advance(&mut self, sys: &mut System, factor: f64) {
         let (rho0, b, gamma) = (sys.physics.rho0, self.b, self.params.gamma);
+        let clamp = self.params.clamp_boundary_density;
         let p = &mut sys.particles;
-        if self.params.clamp_boundary_density {
-            for (r, k) in p.rho.iter_mut().zip(&p.kind) {
-                if *k != Kind::Fluid && *r < rho0 {
-                    *r = rho0;
+        let (kind, mass) = (&p.kind, &p.mass);
+        let (rho_n, vel_n, pos_n) = (&self.rho0_n, &self.vel0, &self.pos0);
+        let (drho, dvel, dpos, fluid) = (&self.drho, &self.dvel, &self.dpos, &self.fluid_mask);
+        let one = |i: usize,
+                   rho: &mut f64,
+                   vel: &mut [f64; 2],
+                   pos: &mut [f64; 2],
+                   pres: &mut f64,
+                   por2: &mut f64,
+                   d: &mut PairData| {
+            let mut r = rho_n[i] + factor * drho[i];
+            if kind[i] == Kind::Fluid {
+                for a in 0..2 {
+                    vel[a] = vel_n[i][a] + factor * dvel[i][a];
+                    pos[a] = pos_n[i][a] + factor * dpos[i][a];
                 }
+            } else if clamp && r < rho0 {
+                r = rho0;
             }
-        }
-        for ((pi, &r), q) in p.p.iter_mut().zip(&p.rho).zip(self.p_over_rho2.iter_mut()) {
-            *pi = tait_pressure(r, rho0, b, gamma);
-            *q = *pi / (r * r);
+            *rho = r;
+            *pres = tait_pressure(r, rho0, b, gamma);
+            *por2 = *pres / (r * r);
+            *d = PairData { x: *pos, u: *vel, rho: r, p_over_rho2: *por2, mass: mass[i], fluid: fluid[i] };
+        };
+        let it = p
+            .rho
+            .par_iter_mut()
+            .zip(p.vel.par_iter_mut())
+            .zip(p.pos.par_iter_mut())
+            .zip(p.p.par_iter_mut())
+            .zip(self.p_over_rho2.par_iter_mut())
+            .zip(self.packed.par_iter_mut())
+            .enumerate();
+        if sys.threads > 1 {
+            it.with_min_len(512)
+                .for_each(|(i, (((((rho, vel), pos), pres), por2), d))| one(i, rho, vel, pos, pres, por2, d));
+        } else {
+            let it = p
+                .rho
+                .iter_mut()
+                .zip(p.vel.iter_mut())
+                .zip(p.pos.iter_mut())
+                .zip(p.p.iter_mut())
+                .zip(self.p_over_rho2.iter_mut())
+                .zip(self.packed.iter_mut())
+                .enumerate();
+            for (i, (((((rho, vel), pos), pres), por2), d)) in it {
+                one(i, rho, vel, pos, pres, por2, d);
+            }
         }
     }
 
     /// Rates of change at the current particle state into `dvel`, `drho`, `dpos`.
     fn rates(&mut self, sys: &System) {
-        {
-            let p = &sys.particles;
-            for (i, d) in self.packed.iter_mut().enumerate() {
-                *d = PairData {
-                    x: p.pos[i],
-                    u: p.vel[i],
-                    rho: p.rho[i],
-                    p_over_rho2: self.p_over_rho2[i],
-                    mass: p.mass[i],
-                    fluid: self.fluid_mask[i],
-                };
-            }
-        }
         let ctx = RateCtx {
             data: &self.packed,
             kind: &sys.particles.kind,
@@ -163,6 +195,7 @@ impl Wcsph {
             av_beta: self.params.av_beta,
             xsph_eps: self.params.xsph_eps,
             g: sys.body_force.at(sys.t),
+            avx2: self.avx2,
         };
         let n = sys.particles.len();
         let out = self.dvel[..n].iter_mut().zip(self.drho[..n].iter_mut()).zip(self.dpos[..n].iter_mut());
@@ -209,21 +242,54 @@ struct RateCtx<'a> {
     av_beta: f64,
     xsph_eps: f64,
     g: [f64; 2],
+    /// The processor has AVX2 and FMA.
+    avx2: bool,
+}
+
+/// Whether this processor runs the AVX2 + FMA pair loop.
+fn has_avx2_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 impl RateCtx<'_> {
-    /// Eqs. (6), (7), (9) for particle i, gathering over its neighbours. The pair terms are
-    /// written without data-dependent branches (the AV switch is min(u·r, 0)).
+    /// Eqs. (6), (7), (9) for particle i: the AVX2 + FMA build of the pair loop where the
+    /// processor has them (checked once per run), else the portable one. Both give the same
+    /// numbers up to the rounding of fused multiply–adds.
     #[inline]
     fn particle_rates(&self, i: usize, dv: &mut [f64; 2], dr: &mut f64, dx: &mut [f64; 2]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is true only where the processor reports AVX2 and FMA.
+            unsafe { self.particle_rates_avx2(i, dv, dr, dx) };
+            return;
+        }
+        self.particle_rates_portable(i, dv, dr, dx)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn particle_rates_avx2(&self, i: usize, dv: &mut [f64; 2], dr: &mut f64, dx: &mut [f64; 2]) {
+        self.particle_rates_portable(i, dv, dr, dx)
+    }
+
+    /// Eqs. (6), (7), (9) for particle i, gathering over its neighbours. The pair terms are
+    /// written without data-dependent branches (the AV switch is min(u·r, 0)).
+    #[inline(always)]
+    fn particle_rates_portable(&self, i: usize, dv: &mut [f64; 2], dr: &mut f64, dx: &mut [f64; 2]) {
         let me = self.data[i];
         let (xi, vi, rhoi) = (me.x, me.u, me.rho);
         let pi_over = me.p_over_rho2;
         let h = self.kernel.h;
-        let (mut ax, mut ay, mut drho) = (0.0, 0.0, 0.0);
-        let (mut xsx, mut xsy) = (0.0, 0.0);
         let av_a = self.av_alpha * self.c0;
         if self.kind[i] != Kind::Fluid {
+            let mut drho = 0.0;
             for &j in self.nbrs.of(i) {
                 let o = &self.data[j as usize];
                 let rx = xi[0] - o.x[0];
@@ -239,32 +305,85 @@ impl RateCtx<'_> {
             *dx = [0.0, 0.0];
             return;
         }
-        for &j in self.nbrs.of(i) {
-            let o = &self.data[j as usize];
-            let rx = xi[0] - o.x[0];
-            let ry = xi[1] - o.x[1];
-            let r2 = rx * rx + ry * ry;
-            let r = r2.sqrt();
-            let (w, f) = self.kernel.w_and_grad_factor(r);
-            let ux = vi[0] - o.u[0];
-            let uy = vi[1] - o.u[1];
-            let mj = o.mass;
-            let ur = ux * rx + uy * ry;
-            drho += mj * f * ur;
-            // one division for both 1/ρ̄ and 1/(r² + η²)
-            let rho_sum = rhoi + o.rho;
-            let d2 = r2 + self.eta2;
-            let inv = 1.0 / (d2 * rho_sum);
-            let inv_rho_bar = 2.0 * d2 * inv;
-            let mu = h * ur.min(0.0) * rho_sum * inv;
-            let coef = pi_over + o.p_over_rho2 + (-av_a * mu + self.av_beta * mu * mu) * inv_rho_bar;
-            let s = mj * coef * f;
-            ax -= s * rx;
-            ay -= s * ry;
-            let wx = w * mj * inv_rho_bar * o.fluid;
-            xsx -= wx * ux;
-            xsy -= wx * uy;
+        // neighbours in blocks of LANES: the lane loop is straight-line arithmetic that the
+        // compiler vectorises (with AVX2 where the processor has it, see `particle_rates`)
+        const LANES: usize = 4;
+        let mut acc = [[0.0f64; LANES]; 5]; // ax, ay, drho, xsx, xsy
+        let nb = self.nbrs.of(i);
+        let blocks = nb.chunks_exact(LANES);
+        let tail = blocks.remainder();
+        let neg = |v: f64| if v < 0.0 { v } else { 0.0 };
+        let pos = |v: f64| if v > 0.0 { v } else { 0.0 };
+        let (inv_h, alpha_d) = (1.0 / h, self.kernel.alpha_d());
+        let cf = alpha_d * inv_h * inv_h;
+        // one block of LANES neighbours, each step a loop over lanes on arrays (vectorises)
+        let block = |o: [&PairData; LANES], live: [f64; LANES], acc: &mut [[f64; LANES]; 5]| {
+            let mut rx = [0.0; LANES];
+            let mut ry = [0.0; LANES];
+            let mut ux = [0.0; LANES];
+            let mut uy = [0.0; LANES];
+            let mut mj = [0.0; LANES];
+            let mut rho_sum = [0.0; LANES];
+            let mut por2 = [0.0; LANES];
+            let mut fl = [0.0; LANES];
+            for l in 0..LANES {
+                rx[l] = xi[0] - o[l].x[0];
+                ry[l] = xi[1] - o[l].x[1];
+                ux[l] = vi[0] - o[l].u[0];
+                uy[l] = vi[1] - o[l].u[1];
+                mj[l] = o[l].mass * live[l];
+                rho_sum[l] = rhoi + o[l].rho;
+                por2[l] = o[l].p_over_rho2;
+                fl[l] = o[l].fluid;
+            }
+            for l in 0..LANES {
+                let r2 = rx[l] * rx[l] + ry[l] * ry[l];
+                let r = r2.sqrt();
+                // cubic spline W and (∂W/∂r)/r, as CubicSpline::w_and_grad_factor
+                let q = r * inv_h;
+                let t2 = pos(2.0 - q);
+                let t1 = pos(1.0 - q);
+                let w = alpha_d * (t2 * t2 * t2 - 4.0 * t1 * t1 * t1) * (1.0 / 6.0);
+                let inner = -2.0 + 1.5 * q;
+                let outer = -0.5 * t2 * t2 / if q > 1e-300 { q } else { 1e-300 };
+                let f = cf * if q < 1.0 { inner } else { outer };
+                let ur = ux[l] * rx[l] + uy[l] * ry[l];
+                // one division for both 1/ρ̄ and 1/(r² + η²)
+                let d2 = r2 + self.eta2;
+                let inv = 1.0 / (d2 * rho_sum[l]);
+                let inv_rho_bar = 2.0 * d2 * inv;
+                let mu = h * neg(ur) * rho_sum[l] * inv;
+                let coef = pi_over + por2[l] + (-av_a * mu + self.av_beta * mu * mu) * inv_rho_bar;
+                let s = mj[l] * coef * f;
+                let wx = w * mj[l] * inv_rho_bar * fl[l];
+                acc[0][l] -= s * rx[l];
+                acc[1][l] -= s * ry[l];
+                acc[2][l] += mj[l] * f * ur;
+                acc[3][l] -= wx * ux[l];
+                acc[4][l] -= wx * uy[l];
+            }
+        };
+        for b in blocks {
+            let o = [
+                &self.data[b[0] as usize],
+                &self.data[b[1] as usize],
+                &self.data[b[2] as usize],
+                &self.data[b[3] as usize],
+            ];
+            block(o, [1.0; LANES], &mut acc);
         }
+        if !tail.is_empty() {
+            // the last partial block: dead lanes repeat a live neighbour with zero mass
+            let mut o = [&self.data[tail[0] as usize]; LANES];
+            let mut live = [0.0; LANES];
+            for (l, &j) in tail.iter().enumerate() {
+                o[l] = &self.data[j as usize];
+                live[l] = 1.0;
+            }
+            block(o, live, &mut acc);
+        }
+        let sum = |a: [f64; LANES]| (a[0] + a[1]) + (a[2] + a[3]);
+        let (ax, ay, drho, xsx, xsy) = (sum(acc[0]), sum(acc[1]), sum(acc[2]), sum(acc[3]), sum(acc[4]));
         *dr = drho;
         *dv = [ax + self.g[0], ay + self.g[1]];
         *dx = [vi[0] + self.xsph_eps * xsx, vi[1] + self.xsph_eps * xsy];
@@ -298,7 +417,10 @@ impl Method for Wcsph {
         for i in 0..n {
             p.rho[i] = tait_density(p.p[i], rho0, b, gamma);
         }
-        self.update_pressure(sys);
+        self.pos0.copy_from_slice(&sys.particles.pos);
+        self.vel0.copy_from_slice(&sys.particles.vel);
+        self.rho0_n.copy_from_slice(&sys.particles.rho);
+        self.advance(sys, 0.0);
         Ok(())
     }
 
@@ -308,44 +430,18 @@ impl Method for Wcsph {
         sys.update_neighbours();
         info.t_neighbours = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let n = sys.particles.len();
         self.pos0.copy_from_slice(&sys.particles.pos);
         self.vel0.copy_from_slice(&sys.particles.vel);
         self.rho0_n.copy_from_slice(&sys.particles.rho);
-
         // stage 1: rates at t^n, advance to t^{n+1/2}
         self.rates(sys);
         let half = 0.5 * dt;
-        {
-            let p = &mut sys.particles;
-            for i in 0..n {
-                p.rho[i] = self.rho0_n[i] + half * self.drho[i];
-                if p.kind[i] == Kind::Fluid {
-                    for a in 0..2 {
-                        p.vel[i][a] = self.vel0[i][a] + half * self.dvel[i][a];
-                        p.pos[i][a] = self.pos0[i][a] + half * self.dpos[i][a];
-                    }
-                }
-            }
-        }
-        self.update_pressure(sys);
+        self.advance(sys, half);
         let t_start = sys.t;
         sys.t = t_start + half;
         // stage 2: rates at t^{n+1/2}, full step from t^n
         self.rates(sys);
-        {
-            let p = &mut sys.particles;
-            for i in 0..n {
-                p.rho[i] = self.rho0_n[i] + dt * self.drho[i];
-                if p.kind[i] == Kind::Fluid {
-                    for a in 0..2 {
-                        p.vel[i][a] = self.vel0[i][a] + dt * self.dvel[i][a];
-                        p.pos[i][a] = self.pos0[i][a] + dt * self.dpos[i][a];
-                    }
-                }
-            }
-        }
-        self.update_pressure(sys);
+        self.advance(sys, dt);
         sys.t = t_start + dt;
         info.t_assembly = t1.elapsed().as_secs_f64();
         Ok(info)
