@@ -89,11 +89,12 @@ fn dam_break_front_error(m: usize) -> (f64, usize, RunOutput) {
 /// Dam break against Martin & Moyce (§12.1): mean relative front error over 0.5 ≤ T ≤ 2.5.
 #[test]
 fn wcsph_dam_break_front_against_martin_moyce() {
-    // Measured on this code (2026-12-13): 0.0586 at M = 800, 0.0266 at M = 3200; the runs are
-    // deterministic, so the band of ±0.01 (a sixth of the M = 800 value) only absorbs changes of
-    // summation order, and any real change of the front shows. The paper's WCSPH front leads
+    // Measured on this code (2026-12-13, AVX2+FMA pair loop): 0.0550 at M = 800, 0.0275 at
+    // M = 3200 (the portable build gave 0.0586 and 0.0266: summation order and fused multiply–adds
+    // move the front by a fraction of a spacing). The band of ±0.01 absorbs such changes of
+    // rounding, and any real change of the front shows. The paper's WCSPH front leads
     // the experiment slightly; both stay well inside the 10 % a good WCSPH reaches.
-    for &(m, measured) in &[(800usize, 0.0586), (3200, 0.0266)] {
+    for &(m, measured) in &[(800usize, 0.0550), (3200, 0.0275)] {
         let (err, n, _) = dam_break_front_error(m);
         eprintln!("dam break WCSPH M = {m}: front error {err:.4} over {n} points");
         assert_eq!(n, 8, "the 8 Martin & Moyce points with 0.5 ≤ T ≤ 2.5 are all covered");
