@@ -191,6 +191,14 @@ impl Case for DamBreak {
         out
     }
 
+    fn time_label(&self) -> &'static str {
+        "t~ = t·√(g/H)"
+    }
+
+    fn pressure_scale(&self) -> (f64, &'static str) {
+        (self.params.rho0 * self.params.g * self.params.column_height, "p / (ρ0 g H)")
+    }
+
     fn overlays(&self) -> Vec<Overlay> {
         [ReferenceSeries::martin_moyce_1952_front(), ReferenceSeries::koshizuka_oka_1996_front()]
             .into_iter()

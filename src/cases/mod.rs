@@ -60,6 +60,14 @@ pub trait Case: Send + Sync {
     fn overlays(&self) -> Vec<Overlay> {
         Vec::new()
     }
+    /// What t~ means for this case, for axis labels.
+    fn time_label(&self) -> &'static str {
+        "t~"
+    }
+    /// The pressure scale of its probes and snapshots (Pa) and its name, for colour bars.
+    fn pressure_scale(&self) -> (f64, &'static str) {
+        (1000.0, "p (kPa)")
+    }
     /// Check the parameters without running (default: build the set-up).
     fn validate(&self) -> Result<(), CaseError> {
         self.setup().map(|_| ())

@@ -136,6 +136,14 @@ impl Case for StillWater {
         })
     }
 
+    fn time_label(&self) -> &'static str {
+        "t~ = t·√(g/d)"
+    }
+
+    fn pressure_scale(&self) -> (f64, &'static str) {
+        (self.params.rho0 * self.params.g * self.params.depth, "p / (ρ0 g d)")
+    }
+
     fn metrics(&self, series: &Series) -> Vec<Metric> {
         let mut out = Vec::new();
         let last = |name: &str| series.column(name).and_then(|c| c.last().copied()).unwrap_or(f64::NAN);

@@ -269,8 +269,18 @@ where
 {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing failed: {e:?}");
     root.fill(&WHITE).map_err(err)?;
-    let values = plot.panels.iter().flat_map(|p| p.points.iter().filter_map(|q| q.2));
-    let (vmin, vmax) = range(values, false).unwrap_or((0.0, 1.0));
+    // colour range: the 2nd to 98th percentile, so that a few noisy particles do not wash out
+    // the field (WCSPH pressure spikes at walls)
+    let mut values: Vec<f64> =
+        plot.panels.iter().flat_map(|p| p.points.iter().filter_map(|q| q.2)).filter(|v| v.is_finite()).collect();
+    values.sort_by(f64::total_cmp);
+    let (vmin, vmax) = if values.is_empty() {
+        (0.0, 1.0)
+    } else {
+        let at = |q: f64| values[((values.len() - 1) as f64 * q).round() as usize];
+        let (a, b) = (at(0.02), at(0.98));
+        if b > a { (a, b) } else { (a - 0.5, a + 0.5) }
+    };
     let titled = root.titled(&plot.title, ("sans-serif", 22)).map_err(err)?;
     let (main, bar) = titled.split_horizontally(titled.dim_in_pixel().0 as i32 - 110);
     let n = plot.panels.len().max(1);
@@ -280,8 +290,20 @@ where
     for (panel, area) in plot.panels.iter().zip(areas.iter()) {
         let xs = panel.points.iter().map(|p| p.0);
         let ys = panel.points.iter().map(|p| p.1);
-        let (x0, x1) = range(xs, false).unwrap_or((0.0, 1.0));
-        let (y0, y1) = range(ys, false).unwrap_or((0.0, 1.0));
+        let (mut x0, mut x1) = range(xs, false).unwrap_or((0.0, 1.0));
+        let (mut y0, mut y1) = range(ys, false).unwrap_or((0.0, 1.0));
+        // equal scales on both axes: widen the shorter range to the panel's aspect
+        let (w, hpx) = area.dim_in_pixel();
+        let aspect = (w.saturating_sub(60).max(1)) as f64 / (hpx.saturating_sub(50).max(1)) as f64;
+        if (x1 - x0) / (y1 - y0) < aspect {
+            let c = 0.5 * (x0 + x1);
+            let half = 0.5 * (y1 - y0) * aspect;
+            (x0, x1) = (c - half, c + half);
+        } else {
+            let c = 0.5 * (y0 + y1);
+            let half = 0.5 * (x1 - x0) / aspect;
+            (y0, y1) = (c - half, c + half);
+        }
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.label, ("sans-serif", 15))
             .margin(8)
@@ -582,9 +604,14 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                     }
                 }
                 curves.extend(references);
+                let time_label = sel
+                    .first()
+                    .and_then(|r| registry::make_case(&r.case, &r.case_params).ok())
+                    .map(|c| c.time_label())
+                    .unwrap_or("t~");
                 let plot = LinePlot {
                     title: format!("{} against time", describe(probe)),
-                    x_label: "t~ (time × √(g / L_ref))".into(),
+                    x_label: time_label.into(),
                     y_label: describe(probe),
                     log_x: false,
                     log_y: false,
@@ -691,6 +718,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                 let mut sel: Vec<&&JobRecord> = ok.iter().filter(|r| matches(r, filter)).collect();
                 sel.sort_by_key(|r| r.index);
                 let mut actual_t = f64::NAN;
+                let mut value_label = String::from("p (kPa)");
                 for r in sel {
                     let df = store::read_parquet(&store::job_dir(out, &r.id).join("snapshots.parquet"))?;
                     if df.height() == 0 {
@@ -708,15 +736,19 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                     let p = df.column("p")?.f64()?.no_null_iter().collect::<Vec<f64>>();
                     let kind: Vec<String> =
                         df.column("kind")?.str()?.no_null_iter().map(String::from).collect();
+                    let (scale, label) = registry::make_case(&r.case, &r.case_params)
+                        .map(|c| c.pressure_scale())
+                        .unwrap_or((1000.0, "p (kPa)"));
+                    value_label = label.to_string();
                     let points = (0..t.len())
                         .filter(|&i| t[i] == best)
-                        .map(|i| (x[i], y[i], (kind[i] == "fluid").then_some(p[i] / 1000.0)))
+                        .map(|i| (x[i], y[i], (kind[i] == "fluid").then_some(p[i] / scale)))
                         .collect();
                     panels.push(Panel { label: format!("{} (t~ = {best:.3})", job_label(r)), points });
                 }
                 let plot = ScatterPlot {
-                    title: format!("particles at t~ ≈ {actual_t:.3}, coloured by pressure"),
-                    value_label: "p (kPa)".into(),
+                    title: format!("particles at t~ ≈ {actual_t:.3}, coloured by pressure (2–98 % range)"),
+                    value_label,
                     panels,
                 };
                 (Figure::Scatter(plot), name.clone().unwrap_or_else(|| format!("snapshot_t{time}")))
