@@ -133,7 +133,10 @@ impl Mls {
         scratch: &mut Vec<u32>,
         out: &mut Vec<(u32, f64)>,
     ) -> MlsFit {
-        assert!(grid.cell_size() >= self.rw * (1.0 - 1e-12), "grid cell smaller than the MLS support");
+        assert!(
+            grid.max_radius() >= self.rw * (1.0 - 1e-12),
+            "grid search radius smaller than the MLS support"
+        );
         grid.query_point(pos, x, self.rw, scratch);
         if let Some(inc) = include {
             scratch.retain(|&j| inc[j as usize]);

@@ -48,6 +48,8 @@ impl NeighbourList {
 pub struct CellGrid {
     origin: [f64; 2],
     cell: f64,
+    /// Cells searched on each side: the cell side is radius / reach.
+    reach: usize,
     nx: usize,
     ny: usize,
     /// Start of each cell's run in `sorted`, length nx·ny + 1.
@@ -59,6 +61,8 @@ pub struct CellGrid {
     /// Cell of each particle.
     cell_of: Vec<u32>,
     counts: Vec<u32>,
+    /// The processor has AVX2 (the counting scan uses it).
+    avx2: bool,
     /// Parallel work: rows are filled in chunks when `threads > 1`.
     threads: usize,
 }
@@ -67,12 +71,16 @@ impl CellGrid {
     /// Grid covering `[lo, hi]` with cells of side at least `radius`.
     pub fn new(lo: [f64; 2], hi: [f64; 2], radius: f64) -> Self {
         assert!(radius > 0.0, "neighbour radius must be positive");
-        let cell = radius;
+        // cells of half the radius, searched two on each side: 25 cells of (r/2)² hold about 30 %
+        // fewer candidates than 9 cells of r², and each row of 5 cells is one contiguous run
+        let reach = 2;
+        let cell = radius / reach as f64;
         let nx = (((hi[0] - lo[0]) / cell).floor() as usize + 1).max(1);
         let ny = (((hi[1] - lo[1]) / cell).floor() as usize + 1).max(1);
         Self {
             origin: lo,
             cell,
+            reach,
             nx,
             ny,
             cell_start: vec![0; nx * ny + 1],
@@ -80,6 +88,16 @@ impl CellGrid {
             spos: Vec::new(),
             cell_of: Vec::new(),
             counts: vec![0; nx * ny],
+            avx2: {
+                #[cfg(target_arch = "x86_64")]
+                {
+                    std::is_x86_feature_detected!("avx2")
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                {
+                    false
+                }
+            },
             threads: 1,
         }
     }
@@ -89,9 +107,9 @@ impl CellGrid {
         self.threads = threads.max(1);
     }
 
-    /// Side of a cell (m).
-    pub fn cell_size(&self) -> f64 {
-        self.cell
+    /// Largest search radius (m): the cell side times the reach.
+    pub fn max_radius(&self) -> f64 {
+        self.cell * self.reach as f64
     }
 
     #[inline]
@@ -111,7 +129,7 @@ impl CellGrid {
 
     /// Bin `pos` and fill `out` with every pair closer than `radius` (strictly).
     pub fn build(&mut self, pos: &[[f64; 2]], radius: f64, out: &mut NeighbourList) {
-        assert!(radius <= self.cell * (1.0 + 1e-12), "radius larger than the cell side");
+        assert!(radius <= self.max_radius() * (1.0 + 1e-12), "radius larger than the grid's search radius");
         let n = pos.len();
         // take the buffer out so the closure can borrow `self` (no allocation: the Vec is moved back)
         let mut cell_of = std::mem::take(&mut self.cell_of);
@@ -193,28 +211,50 @@ impl CellGrid {
     /// The three candidate runs (one per cell row) around particle `i`'s cell: index ranges
     /// into `sorted` / `spos`.
     #[inline]
-    fn candidate_runs(&self, i: usize) -> [(usize, usize); 3] {
+    fn candidate_runs(&self, i: usize) -> [(usize, usize); 5] {
         let c = self.cell_of[i] as usize;
-        let (cx, cy) = (c % self.nx, c / self.nx);
-        let x0 = cx.saturating_sub(1);
-        let x1 = (cx + 1).min(self.nx - 1);
-        let mut runs = [(0, 0); 3];
-        for (k, dy) in [-1i64, 0, 1].into_iter().enumerate() {
-            let yy = cy as i64 + dy;
-            if yy >= 0 && (yy as usize) < self.ny {
-                let yy = yy as usize;
-                runs[k] = (
-                    self.cell_start[yy * self.nx + x0] as usize,
-                    self.cell_start[yy * self.nx + x1 + 1] as usize,
-                );
-            }
+        self.runs_around(c % self.nx, c / self.nx)
+    }
+
+    /// Up to 2·reach + 1 runs of cells (one per cell row) around cell (cx, cy).
+    #[inline]
+    fn runs_around(&self, cx: usize, cy: usize) -> [(usize, usize); 5] {
+        let r = self.reach;
+        let x0 = cx.saturating_sub(r);
+        let x1 = (cx + r).min(self.nx - 1);
+        let mut runs = [(0, 0); 5];
+        let y0 = cy.saturating_sub(r);
+        let y1 = (cy + r).min(self.ny - 1);
+        for (k, yy) in (y0..=y1).enumerate() {
+            runs[k] = (
+                self.cell_start[yy * self.nx + x0] as usize,
+                self.cell_start[yy * self.nx + x1 + 1] as usize,
+            );
         }
         runs
     }
 
-    /// Number of particles j ≠ i closer than sqrt(r2) to `xi` (branch-free scan).
+    /// Number of particles j ≠ i closer than sqrt(r2) to `xi`: the AVX2 build of the scan
+    /// where the processor has it (checked once per grid), else the portable one.
     #[inline]
     fn count_within(&self, i: usize, xi: [f64; 2], r2: f64) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is true only where the processor reports AVX2.
+            return unsafe { self.count_within_avx2(i, xi, r2) };
+        }
+        self.count_within_portable(i, xi, r2)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn count_within_avx2(&self, i: usize, xi: [f64; 2], r2: f64) -> u32 {
+        self.count_within_portable(i, xi, r2)
+    }
+
+    /// The branch-free scan behind `count_within`.
+    #[inline(always)]
+    fn count_within_portable(&self, i: usize, xi: [f64; 2], r2: f64) -> u32 {
         let mut c = 0u32;
         for (a, b) in self.candidate_runs(i) {
             for q in &self.spos[a..b] {
@@ -247,31 +287,31 @@ impl CellGrid {
             }
             return;
         }
-        let mut buf = [0u32; CAP];
+        // uninitialised: zeroing 8 KB per particle would cost more than the scan itself
+        let mut buf = [std::mem::MaybeUninit::<u32>::uninit(); CAP];
         let mut k = 0usize;
         for (a, b) in runs {
             for (q, &j) in self.spos[a..b].iter().zip(&self.sorted[a..b]) {
                 let dx = q[0] - xi[0];
                 let dy = q[1] - xi[1];
-                buf[k] = j;
+                buf[k] = std::mem::MaybeUninit::new(j);
                 k += (dx * dx + dy * dy < r2 && j as usize != i) as usize;
             }
         }
-        row.copy_from_slice(&buf[..k]);
+        debug_assert_eq!(k, row.len());
+        for (r, b) in row.iter_mut().zip(&buf[..k]) {
+            // SAFETY: slots 0..k were written in the scan above (each hit advances k past a write).
+            *r = unsafe { b.assume_init() };
+        }
     }
 
-    /// Neighbours of an arbitrary point `x` closer than `radius` (≤ cell side), into `out`.
+    /// Neighbours of an arbitrary point `x` closer than `radius` (≤ `max_radius`), into `out`.
     pub fn query_point(&self, pos: &[[f64; 2]], x: [f64; 2], radius: f64, out: &mut Vec<u32>) {
+        debug_assert!(radius <= self.max_radius() * (1.0 + 1e-12));
         out.clear();
         let (cx, cy) = self.cell_xy(x);
         let r2 = radius * radius;
-        let y0 = cy.saturating_sub(1);
-        let y1 = (cy + 1).min(self.ny - 1);
-        let x0 = cx.saturating_sub(1);
-        let x1 = (cx + 1).min(self.nx - 1);
-        for yy in y0..=y1 {
-            let a = self.cell_start[yy * self.nx + x0] as usize;
-            let b = self.cell_start[yy * self.nx + x1 + 1] as usize;
+        for (a, b) in self.runs_around(cx, cy) {
             for &j in &self.sorted[a..b] {
                 if dist2(pos[j as usize], x) < r2 {
                     out.push(j);

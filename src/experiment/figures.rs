@@ -271,15 +271,23 @@ where
     root.fill(&WHITE).map_err(err)?;
     // colour range: the 2nd to 98th percentile, so that a few noisy particles do not wash out
     // the field (WCSPH pressure spikes at walls)
-    let mut values: Vec<f64> =
-        plot.panels.iter().flat_map(|p| p.points.iter().filter_map(|q| q.2)).filter(|v| v.is_finite()).collect();
+    let mut values: Vec<f64> = plot
+        .panels
+        .iter()
+        .flat_map(|p| p.points.iter().filter_map(|q| q.2))
+        .filter(|v| v.is_finite())
+        .collect();
     values.sort_by(f64::total_cmp);
     let (vmin, vmax) = if values.is_empty() {
         (0.0, 1.0)
     } else {
         let at = |q: f64| values[((values.len() - 1) as f64 * q).round() as usize];
         let (a, b) = (at(0.02), at(0.98));
-        if b > a { (a, b) } else { (a - 0.5, a + 0.5) }
+        if b > a {
+            (a, b)
+        } else {
+            (a - 0.5, a + 0.5)
+        }
     };
     let titled = root.titled(&plot.title, ("sans-serif", 22)).map_err(err)?;
     let (main, bar) = titled.split_horizontally(titled.dim_in_pixel().0 as i32 - 110);

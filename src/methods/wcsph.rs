@@ -215,6 +215,9 @@ impl Wcsph {
     }
 }
 
+/// Neighbours per block of the pair loop.
+const LANES: usize = 4;
+
 /// What the pair loop reads of a neighbour, packed into one cache line so that each
 /// neighbour costs one memory access instead of six.
 #[derive(Debug, Clone, Copy, Default)]
@@ -259,6 +262,64 @@ fn has_avx2_fma() -> bool {
 }
 
 impl RateCtx<'_> {
+    /// One block of LANES neighbours of particle `me`, added into the lane accumulators
+    /// (ax, ay, dρ, XSPH x, XSPH y); each step is a loop over lanes on arrays, which vectorises.
+    /// `live[l]` = 0 masks a padding lane (its mass counts as zero).
+    #[inline(always)]
+    fn block(&self, me: &PairData, o: [&PairData; LANES], live: [f64; LANES], acc: &mut [[f64; LANES]; 5]) {
+        let neg = |v: f64| if v < 0.0 { v } else { 0.0 };
+        let pos = |v: f64| if v > 0.0 { v } else { 0.0 };
+        let h = self.kernel.h;
+        let (inv_h, alpha_d) = (1.0 / h, self.kernel.alpha_d());
+        let cf = alpha_d * inv_h * inv_h;
+        let av_a = self.av_alpha * self.c0;
+        let (xi, vi, rhoi, pi_over) = (me.x, me.u, me.rho, me.p_over_rho2);
+        let mut rx = [0.0; LANES];
+        let mut ry = [0.0; LANES];
+        let mut ux = [0.0; LANES];
+        let mut uy = [0.0; LANES];
+        let mut mj = [0.0; LANES];
+        let mut rho_sum = [0.0; LANES];
+        let mut por2 = [0.0; LANES];
+        let mut fl = [0.0; LANES];
+        for l in 0..LANES {
+            rx[l] = xi[0] - o[l].x[0];
+            ry[l] = xi[1] - o[l].x[1];
+            ux[l] = vi[0] - o[l].u[0];
+            uy[l] = vi[1] - o[l].u[1];
+            mj[l] = o[l].mass * live[l];
+            rho_sum[l] = rhoi + o[l].rho;
+            por2[l] = o[l].p_over_rho2;
+            fl[l] = o[l].fluid;
+        }
+        for l in 0..LANES {
+            let r2 = rx[l] * rx[l] + ry[l] * ry[l];
+            let r = r2.sqrt();
+            // cubic spline W and (∂W/∂r)/r, as CubicSpline::w_and_grad_factor
+            let q = r * inv_h;
+            let t2 = pos(2.0 - q);
+            let t1 = pos(1.0 - q);
+            let w = alpha_d * (t2 * t2 * t2 - 4.0 * t1 * t1 * t1) * (1.0 / 6.0);
+            let inner = -2.0 + 1.5 * q;
+            let outer = -0.5 * t2 * t2 / if q > 1e-300 { q } else { 1e-300 };
+            let f = cf * if q < 1.0 { inner } else { outer };
+            let ur = ux[l] * rx[l] + uy[l] * ry[l];
+            // one division for both 1/ρ̄ and 1/(r² + η²)
+            let d2 = r2 + self.eta2;
+            let inv = 1.0 / (d2 * rho_sum[l]);
+            let inv_rho_bar = 2.0 * d2 * inv;
+            let mu = h * neg(ur) * rho_sum[l] * inv;
+            let coef = pi_over + por2[l] + (-av_a * mu + self.av_beta * mu * mu) * inv_rho_bar;
+            let s = mj[l] * coef * f;
+            let wx = w * mj[l] * inv_rho_bar * fl[l];
+            acc[0][l] -= s * rx[l];
+            acc[1][l] -= s * ry[l];
+            acc[2][l] += mj[l] * f * ur;
+            acc[3][l] -= wx * ux[l];
+            acc[4][l] -= wx * uy[l];
+        }
+    }
+
     /// Eqs. (6), (7), (9) for particle i: the AVX2 + FMA build of the pair loop where the
     /// processor has them (checked once per run), else the portable one. Both give the same
     /// numbers up to the rounding of fused multiply–adds.
@@ -284,10 +345,7 @@ impl RateCtx<'_> {
     #[inline(always)]
     fn particle_rates_portable(&self, i: usize, dv: &mut [f64; 2], dr: &mut f64, dx: &mut [f64; 2]) {
         let me = self.data[i];
-        let (xi, vi, rhoi) = (me.x, me.u, me.rho);
-        let pi_over = me.p_over_rho2;
-        let h = self.kernel.h;
-        let av_a = self.av_alpha * self.c0;
+        let (xi, vi) = (me.x, me.u);
         if self.kind[i] != Kind::Fluid {
             let mut drho = 0.0;
             for &j in self.nbrs.of(i) {
@@ -307,62 +365,10 @@ impl RateCtx<'_> {
         }
         // neighbours in blocks of LANES: the lane loop is straight-line arithmetic that the
         // compiler vectorises (with AVX2 where the processor has it, see `particle_rates`)
-        const LANES: usize = 4;
         let mut acc = [[0.0f64; LANES]; 5]; // ax, ay, drho, xsx, xsy
         let nb = self.nbrs.of(i);
         let blocks = nb.chunks_exact(LANES);
         let tail = blocks.remainder();
-        let neg = |v: f64| if v < 0.0 { v } else { 0.0 };
-        let pos = |v: f64| if v > 0.0 { v } else { 0.0 };
-        let (inv_h, alpha_d) = (1.0 / h, self.kernel.alpha_d());
-        let cf = alpha_d * inv_h * inv_h;
-        // one block of LANES neighbours, each step a loop over lanes on arrays (vectorises)
-        let block = |o: [&PairData; LANES], live: [f64; LANES], acc: &mut [[f64; LANES]; 5]| {
-            let mut rx = [0.0; LANES];
-            let mut ry = [0.0; LANES];
-            let mut ux = [0.0; LANES];
-            let mut uy = [0.0; LANES];
-            let mut mj = [0.0; LANES];
-            let mut rho_sum = [0.0; LANES];
-            let mut por2 = [0.0; LANES];
-            let mut fl = [0.0; LANES];
-            for l in 0..LANES {
-                rx[l] = xi[0] - o[l].x[0];
-                ry[l] = xi[1] - o[l].x[1];
-                ux[l] = vi[0] - o[l].u[0];
-                uy[l] = vi[1] - o[l].u[1];
-                mj[l] = o[l].mass * live[l];
-                rho_sum[l] = rhoi + o[l].rho;
-                por2[l] = o[l].p_over_rho2;
-                fl[l] = o[l].fluid;
-            }
-            for l in 0..LANES {
-                let r2 = rx[l] * rx[l] + ry[l] * ry[l];
-                let r = r2.sqrt();
-                // cubic spline W and (∂W/∂r)/r, as CubicSpline::w_and_grad_factor
-                let q = r * inv_h;
-                let t2 = pos(2.0 - q);
-                let t1 = pos(1.0 - q);
-                let w = alpha_d * (t2 * t2 * t2 - 4.0 * t1 * t1 * t1) * (1.0 / 6.0);
-                let inner = -2.0 + 1.5 * q;
-                let outer = -0.5 * t2 * t2 / if q > 1e-300 { q } else { 1e-300 };
-                let f = cf * if q < 1.0 { inner } else { outer };
-                let ur = ux[l] * rx[l] + uy[l] * ry[l];
-                // one division for both 1/ρ̄ and 1/(r² + η²)
-                let d2 = r2 + self.eta2;
-                let inv = 1.0 / (d2 * rho_sum[l]);
-                let inv_rho_bar = 2.0 * d2 * inv;
-                let mu = h * neg(ur) * rho_sum[l] * inv;
-                let coef = pi_over + por2[l] + (-av_a * mu + self.av_beta * mu * mu) * inv_rho_bar;
-                let s = mj[l] * coef * f;
-                let wx = w * mj[l] * inv_rho_bar * fl[l];
-                acc[0][l] -= s * rx[l];
-                acc[1][l] -= s * ry[l];
-                acc[2][l] += mj[l] * f * ur;
-                acc[3][l] -= wx * ux[l];
-                acc[4][l] -= wx * uy[l];
-            }
-        };
         for b in blocks {
             let o = [
                 &self.data[b[0] as usize],
@@ -370,7 +376,7 @@ impl RateCtx<'_> {
                 &self.data[b[2] as usize],
                 &self.data[b[3] as usize],
             ];
-            block(o, [1.0; LANES], &mut acc);
+            self.block(&me, o, [1.0; LANES], &mut acc);
         }
         if !tail.is_empty() {
             // the last partial block: dead lanes repeat a live neighbour with zero mass
@@ -380,7 +386,7 @@ impl RateCtx<'_> {
                 o[l] = &self.data[j as usize];
                 live[l] = 1.0;
             }
-            block(o, live, &mut acc);
+            self.block(&me, o, live, &mut acc);
         }
         let sum = |a: [f64; LANES]| (a[0] + a[1]) + (a[2] + a[3]);
         let (ax, ay, drho, xsx, xsy) = (sum(acc[0]), sum(acc[1]), sum(acc[2]), sum(acc[3]), sum(acc[4]));
