@@ -236,7 +236,7 @@ pub struct SweepOptions {
     pub retry_failed: bool,
     /// No progress output.
     pub quiet: bool,
-    /// Run only the jobs of this shard: (i, n) keeps jobs whose index ≡ i (mod n).
+    /// Run only the jobs of this shard: (i, n) keeps jobs whose index ≡ i (mod n) (`shard_of`).
     pub shard: Option<(usize, usize)>,
 }
 
@@ -251,6 +251,19 @@ pub struct SweepReport {
     pub ran_ok: usize,
     /// Failed jobs (run now or earlier and not retried): (id, reason).
     pub failed: Vec<(String, String)>,
+}
+
+/// The shard (0..n) that the job at position `index` of the canonical job order belongs to:
+/// `index mod n`. Round robin rather than contiguous blocks, so that every shard gets a share
+/// of the cheap and of the expensive jobs when an axis grows (particle counts, small steps).
+pub fn shard_of(index: usize, n: usize) -> usize {
+    assert!(n > 0, "a sweep has at least one shard");
+    index % n
+}
+
+/// The jobs of shard `i` of `n` (`shard_of(job.index, n) == i`), in plan order.
+pub fn jobs_in_shard(jobs: &[Job], i: usize, n: usize) -> Vec<&Job> {
+    jobs.iter().filter(|j| shard_of(j.index, n) == i).collect()
 }
 
 /// Whether a job should run now.
@@ -304,11 +317,17 @@ pub fn merge(exp: &Experiment, out: &Path) -> Result<Vec<JobRecord>> {
 /// Run the jobs of an experiment that are not done, then rebuild the summary.
 pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepReport> {
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;
-    store::clean_leftovers(&opts.out)?;
     let started = now_rfc3339();
     write_manifest(exp, opts, &started, None)?;
-    let mine: Vec<&Job> =
-        exp.jobs.iter().filter(|j| opts.shard.is_none_or(|(i, n)| j.index % n == i)).collect();
+    let mine: Vec<&Job> = match opts.shard {
+        Some((i, n)) => jobs_in_shard(&exp.jobs, i, n),
+        None => exp.jobs.iter().collect(),
+    };
+    // a shard removes only its own jobs' leftovers: the other shards may be writing theirs now
+    match opts.shard {
+        Some(_) => store::clean_leftovers_of(&opts.out, mine.iter().map(|j| j.id.as_str()))?,
+        None => store::clean_leftovers(&opts.out)?,
+    };
     let mut report = SweepReport { planned: mine.len(), ..Default::default() };
     let todo: Vec<&Job> =
         mine.iter().copied().filter(|j| needs_run(&opts.out, &j.id, opts.force, opts.retry_failed)).collect();

@@ -177,13 +177,22 @@ pub fn snapshots_frame(snaps: &[Snapshot]) -> Result<DataFrame> {
     )?)
 }
 
-/// Write a job's directory atomically: build it under `jobs/.tmp-<id>-<pid>`, then rename.
+/// `<host>-<pid>`: the suffix of temporary names, unique among the processes that share a
+/// results directory (shards on several nodes of a cluster write into the same directory).
+fn tmp_suffix() -> String {
+    let host = fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+    let host: String =
+        host.trim().chars().filter(|c| c.is_ascii_alphanumeric() || ".-_".contains(*c)).collect();
+    format!("{host}-{}", std::process::id())
+}
+
+/// Write a job's directory atomically: build it under `jobs/.tmp-<id>-<host>-<pid>`, then rename.
 /// An existing directory for the same id (a forced rerun) is replaced.
 pub fn write_job(out: &Path, files: &JobFiles) -> Result<()> {
     let jobs = out.join("jobs");
     fs::create_dir_all(&jobs)?;
     let id = &files.record.id;
-    let tmp = jobs.join(format!(".tmp-{id}-{}", std::process::id()));
+    let tmp = jobs.join(format!(".tmp-{id}-{}", tmp_suffix()));
     if tmp.exists() {
         fs::remove_dir_all(&tmp)?;
     }
@@ -207,7 +216,7 @@ pub fn write_job(out: &Path, files: &JobFiles) -> Result<()> {
     drop(f);
     let dest = jobs.join(id);
     if dest.exists() {
-        let old = jobs.join(format!(".old-{id}-{}", std::process::id()));
+        let old = jobs.join(format!(".old-{id}-{}", tmp_suffix()));
         fs::rename(&dest, &old)?;
         fs::rename(&tmp, &dest)?;
         fs::remove_dir_all(&old)?;
@@ -228,8 +237,7 @@ fn sync_dir(dir: &Path) {
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = path.parent().unwrap_or(Path::new("."));
     fs::create_dir_all(dir)?;
-    let tmp =
-        dir.join(format!(".{}.tmp-{}", path.file_name().unwrap().to_string_lossy(), std::process::id()));
+    let tmp = dir.join(format!(".{}.tmp-{}", path.file_name().unwrap().to_string_lossy(), tmp_suffix()));
     let mut f = fs::File::create(&tmp)?;
     f.write_all(bytes)?;
     f.sync_all()?;
@@ -266,12 +274,27 @@ pub fn job_is_valid_ok(out: &Path, id: &str) -> bool {
 
 /// Remove leftovers of interrupted writes (`jobs/.tmp-*`, `jobs/.old-*`).
 pub fn clean_leftovers(out: &Path) -> Result<usize> {
+    clean_matching(out, |_| true)
+}
+
+/// Remove the leftovers of interrupted writes of these jobs only (`jobs/.tmp-<id>-*`,
+/// `jobs/.old-<id>-*`), leaving those of jobs that another process (a shard) may be writing.
+pub fn clean_leftovers_of<'a>(out: &Path, ids: impl IntoIterator<Item = &'a str>) -> Result<usize> {
+    let ids: Vec<&str> = ids.into_iter().collect();
+    clean_matching(out, |rest| {
+        ids.iter().any(|id| rest.strip_prefix(id).is_some_and(|tail| tail.starts_with('-')))
+    })
+}
+
+/// Remove `jobs/.tmp-X` and `jobs/.old-X` where `pick(X)` says so.
+fn clean_matching(out: &Path, pick: impl Fn(&str) -> bool) -> Result<usize> {
     let jobs = out.join("jobs");
     let mut n = 0;
     if let Ok(rd) = fs::read_dir(&jobs) {
         for e in rd.flatten() {
             let name = e.file_name().to_string_lossy().to_string();
-            if name.starts_with(".tmp-") || name.starts_with(".old-") {
+            let rest = name.strip_prefix(".tmp-").or_else(|| name.strip_prefix(".old-"));
+            if rest.is_some_and(&pick) {
                 fs::remove_dir_all(e.path())?;
                 n += 1;
             }
@@ -417,7 +440,7 @@ pub fn summary_frame(records: &[JobRecord]) -> Result<DataFrame> {
 pub fn write_summary(out: &Path, records: &mut [JobRecord]) -> Result<()> {
     records.sort_by(|a, b| (a.index, &a.id).cmp(&(b.index, &b.id)));
     let mut df = summary_frame(records)?;
-    let tmp = out.join(format!(".summary.parquet.tmp-{}", std::process::id()));
+    let tmp = out.join(format!(".summary.parquet.tmp-{}", tmp_suffix()));
     write_parquet(&tmp, &mut df)?;
     fs::rename(&tmp, out.join("summary.parquet"))?;
     sync_dir(out);

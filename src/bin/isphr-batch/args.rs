@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 /// Run SPH parameter sweeps from a YAML experiment matrix, store results as Parquet, draw figures.
 ///
@@ -48,6 +48,66 @@ pub enum Command {
         /// Results directory.
         results: PathBuf,
     },
+    /// Run the sweep on SLURM: write an sbatch job array (one task per shard, each running
+    /// `isphr-batch run --shard I/N`) and a dependent job that merges the summary and draws the
+    /// figures, into <results>/slurm/; with --submit, submit both and print their job ids.
+    Slurm {
+        /// Experiment file.
+        file: PathBuf,
+        #[command(flatten)]
+        opts: SlurmArgs,
+    },
+}
+
+/// When the merge job of `slurm` starts.
+#[derive(Debug, Clone, Copy, Default, ValueEnum)]
+pub enum MergeAfterArg {
+    /// When every array task exited 0 (afterok); a failed job holds the merge back.
+    #[default]
+    Ok,
+    /// When every array task ended, failed or not (afterany); the summary records failures.
+    Any,
+}
+
+/// Options of `slurm`.
+#[derive(Debug, Clone, Args)]
+pub struct SlurmArgs {
+    /// Results directory (default: results/<experiment name>/), shared by every node.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Number of shards N, one array task each (default and most: the number of jobs). Shard I
+    /// runs the jobs whose plan index is ≡ I (mod N).
+    #[arg(long, value_name = "N")]
+    pub shards: Option<usize>,
+    /// Run at most K array tasks at once (the array's `%K` throttle; default: no limit).
+    #[arg(long, value_name = "K")]
+    pub array_max: Option<usize>,
+    /// Time limit of each array task and of the merge job, in SLURM's form (e.g. 02:00:00).
+    #[arg(long, value_name = "HH:MM:SS")]
+    pub time: Option<String>,
+    /// CPUs per array task; the shard runs with `--jobs $SLURM_CPUS_PER_TASK` threads.
+    #[arg(long, value_name = "C", default_value_t = 1)]
+    pub cpus_per_task: usize,
+    /// SLURM partition for the array and the merge job (default: the cluster's default).
+    #[arg(long, value_name = "P")]
+    pub partition: Option<String>,
+    /// Submit only these shards: a list like `2,5,7-9`, or `failed` for every shard with a job
+    /// that is not done (failed, or no results: cancelled, timed out). Use with the same --shards.
+    #[arg(long, value_name = "LIST")]
+    pub only_shards: Option<String>,
+    /// Rerun jobs that failed before (passed to the shards as `run --retry-failed`).
+    #[arg(long)]
+    pub retry_failed: bool,
+    /// When the merge job starts: `ok` (every task exited 0) or `any` (every task ended).
+    #[arg(long, value_enum, default_value_t = MergeAfterArg::Ok)]
+    pub merge_after: MergeAfterArg,
+    /// An extra `#SBATCH` option for both scripts, e.g. `--sbatch-arg=--account=abc` (repeatable).
+    #[arg(long, value_name = "OPTION", allow_hyphen_values = true)]
+    pub sbatch_arg: Vec<String>,
+    /// Submit the array and the merge job with sbatch and print their job ids (default: only
+    /// write the scripts and print the commands that submit them).
+    #[arg(long)]
+    pub submit: bool,
 }
 
 /// Options of a run.

@@ -10,8 +10,8 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 
-use args::{Cli, Command, RunOpts};
-use isphr::experiment::{figures, runner, spec, store};
+use args::{Cli, Command, MergeAfterArg, RunOpts, SlurmArgs};
+use isphr::experiment::{figures, runner, slurm, spec, store};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -31,6 +31,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Some(Command::Plot { results }) => plot(&results),
         Some(Command::Status { results }) => status(&results),
         Some(Command::Merge { results }) => merge(&results),
+        Some(Command::Slurm { file, opts }) => slurm_cmd(&file, &opts),
         None => match cli.file {
             Some(file) => run(&file, &cli.run),
             None => bail!("no experiment file given (try `isphr-batch --help`)"),
@@ -188,5 +189,76 @@ fn status(path: &Path) -> Result<ExitCode> {
         println!("{:<4} {:<24} {:<8} {}", j.index, j.id, state, why);
     }
     println!("{ok} done, {failed} failed, {pending} pending of {} jobs", exp.jobs.len());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn slurm_cmd(file: &Path, a: &SlurmArgs) -> Result<ExitCode> {
+    let exp = spec::load(file)?;
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&exp.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let results = out.canonicalize().with_context(|| format!("cannot resolve {}", out.display()))?;
+    let n = slurm::shard_count(exp.jobs.len(), a.shards);
+    let tasks: Vec<usize> = match &a.only_shards {
+        Some(list) => slurm::parse_shard_list(list, n, &exp, &results)?,
+        None => (0..n).collect(),
+    };
+    if tasks.is_empty() {
+        eprintln!(
+            "{}: every job of the {n} shards is done; nothing to submit (`isphr-batch merge {}` rebuilds the summary)",
+            exp.name,
+            results.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let opts = slurm::SlurmOptions {
+        array_max: a.array_max,
+        time: a.time.clone(),
+        cpus_per_task: a.cpus_per_task,
+        partition: a.partition.clone(),
+        retry_failed: a.retry_failed,
+        merge_after: match a.merge_after {
+            MergeAfterArg::Ok => slurm::MergeAfter::Ok,
+            MergeAfterArg::Any => slurm::MergeAfter::Any,
+        },
+        sbatch_args: a.sbatch_arg.clone(),
+    };
+    // the shards run a frozen copy of the experiment: editing the file while the array waits
+    // in the queue cannot change the plan under it
+    let experiment = results.join("experiment.yaml");
+    store::write_atomic(&experiment, exp.source.as_bytes())?;
+    let binary = std::env::current_exe()
+        .and_then(|p| p.canonicalize())
+        .context("cannot find the isphr-batch binary's own path")?;
+    let sweep = slurm::SlurmSweep {
+        name: exp.name.clone(),
+        jobs: exp.jobs.len(),
+        binary,
+        experiment,
+        results: results.clone(),
+        shards: n,
+        tasks: tasks.clone(),
+    };
+    let scripts = slurm::write_scripts(&sweep, &opts)?;
+    let array = slurm::array_spec(&tasks, opts.array_max);
+    eprintln!(
+        "{}: {} jobs in {n} shards; array {array}; scripts {} and {}",
+        exp.name,
+        exp.jobs.len(),
+        scripts.array.display(),
+        scripts.merge.display()
+    );
+    if !a.submit {
+        eprintln!("submit them with:");
+        println!("{}", slurm::submit_commands(&scripts, &opts));
+        return Ok(ExitCode::SUCCESS);
+    }
+    let (array_id, merge_id) = slurm::submit(&scripts, &opts)?;
+    println!("array job {array_id}");
+    println!("merge job {merge_id}");
+    eprintln!(
+        "logs in {}/slurm/{array_id}_<shard>.out and {merge_id}_merge.out; `isphr-batch status {}` shows progress",
+        results.display(),
+        results.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
