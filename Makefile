@@ -4,7 +4,7 @@ JOBS ?=
 CARGO ?= cargo
 JOBS_FLAG = $(if $(JOBS),--jobs $(JOBS),)
 
-.PHONY: build sweep plot plan status test validate bench fmt clean-results
+.PHONY: build sweep plot plan status slurm test validate bench fmt clean-results
 
 build:
 	$(CARGO) build --release
@@ -22,6 +22,10 @@ plan: build
 
 status: build
 	./target/release/isphr-batch status results/$(EXP)
+
+## make slurm EXP=name [SLURM_ARGS='--array-max 8 --time 02:00:00 --submit']: SLURM job array (docs/cluster.md)
+slurm: build
+	./target/release/isphr-batch slurm experiments/$(EXP).yaml $(SLURM_ARGS)
 
 ## make test: the test suite (what CI runs)
 test:

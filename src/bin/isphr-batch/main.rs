@@ -210,6 +210,23 @@ fn slurm_cmd(file: &Path, a: &SlurmArgs) -> Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
+    if a.only_shards.is_some() && !a.retry_failed {
+        let with_failures: Vec<String> = tasks
+            .iter()
+            .filter(|&&i| {
+                runner::jobs_in_shard(&exp.jobs, i, n)
+                    .iter()
+                    .any(|j| store::read_job(&results, &j.id).is_ok_and(|r| r.status != "ok"))
+            })
+            .map(|i| i.to_string())
+            .collect();
+        if !with_failures.is_empty() {
+            eprintln!(
+                "note: shards {} hold failed jobs; without --retry-failed they are reported again, not rerun",
+                with_failures.join(",")
+            );
+        }
+    }
     let opts = slurm::SlurmOptions {
         array_max: a.array_max,
         time: a.time.clone(),
