@@ -8,6 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::error_measures::roughness;
 use super::reference::{front_error, ReferenceSeries};
 use super::tank::{set_hydrostatic_pressure, FluidBlock, Tank, WallOffset};
 use super::{lattice_for, Case, CaseError, CaseSetup, Metric, Overlay};
@@ -105,6 +106,10 @@ impl DamBreak {
     pub const FRONT: &'static str = "x_front_over_l";
     /// Column height at the left wall over H.
     pub const HEIGHT: &'static str = "y_top_over_h";
+    /// Moving-average window of the pressure roughness metrics (t~).
+    pub const ROUGHNESS_WINDOW: f64 = 0.1;
+    /// Start of the pressure roughness metrics (t~): after the impulsive start.
+    pub const ROUGHNESS_START: f64 = 0.1;
 }
 
 impl Case for DamBreak {
@@ -187,6 +192,14 @@ impl Case for DamBreak {
             out.push(("front_error_points".into(), e.points_used as f64));
             let e = front_error(&series.t_tilde, front, &ReferenceSeries::koshizuka_oka_1996_front());
             out.push(("front_error_koshizuka_oka".into(), e.mean_relative_error));
+        }
+        // pressure roughness per sensor (docs/method.md §12.1–12.2 "oscillations"): RMS of p/(ρ0 g H) minus
+        // its centred moving average over ROUGHNESS_WINDOW t~, on t~ ≥ ROUGHNESS_START (skips the start)
+        for sensor in &self.params.sensors {
+            let Some(col) = series.column(&sensor.name) else { continue };
+            let k0 = series.t_tilde.iter().position(|&t| t >= Self::ROUGHNESS_START).unwrap_or(series.len());
+            let r = roughness(&series.t_tilde[k0..], &col[k0..], Self::ROUGHNESS_WINDOW);
+            out.push((format!("{}_roughness", sensor.name), r.map_or(f64::NAN, |r| r.rms)));
         }
         out
     }

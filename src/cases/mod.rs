@@ -2,6 +2,7 @@
 //! that turn probe series into error numbers (docs/method.md §12). Imports core only.
 
 pub mod dam_break;
+pub mod error_measures;
 pub mod reference;
 pub mod still_water;
 pub mod tank;

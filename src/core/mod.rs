@@ -2,9 +2,11 @@
 //! a method advances. Names no method, case, YAML or Parquet. Imports std, rayon, faer.
 
 pub mod body_force;
+pub mod boundary;
 pub mod free_surface;
 pub mod kernel;
 pub mod laplacian;
+pub mod linear_solver;
 pub mod method;
 pub mod mls;
 pub mod neighbours;

@@ -8,13 +8,14 @@ use serde_yaml::{Mapping, Value};
 use crate::cases::dam_break::{DamBreak, DamBreakParams};
 use crate::cases::still_water::{StillWater, StillWaterParams};
 use crate::cases::Case;
+use crate::methods::projection::{Projection, ProjectionParams};
 use crate::methods::wcsph::{Wcsph, WcsphParams};
 use crate::methods::Method;
 
 /// Case names, as written in experiment files.
 pub const CASES: &[&str] = &["dam_break", "still_water"];
 /// Method names, as written in experiment files.
-pub const METHODS: &[&str] = &["wcsph"];
+pub const METHODS: &[&str] = &["wcsph", "isph", "cisph1", "cisph2"];
 
 /// A parameter that does not fit its type: the path inside the parameters and why.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,6 +78,7 @@ pub fn make_case(name: &str, params: &Mapping) -> Result<Box<dyn Case>, ParamErr
 pub fn method_defaults(name: &str) -> Option<Mapping> {
     Some(match name {
         "wcsph" => to_mapping(&WcsphParams::default()),
+        "isph" | "cisph1" | "cisph2" => to_mapping(&ProjectionParams::default()),
         _ => return None,
     })
 }
@@ -85,6 +87,7 @@ pub fn method_defaults(name: &str) -> Option<Mapping> {
 pub fn resolve_method(name: &str, params: &Mapping) -> Result<Mapping, ParamError> {
     match name {
         "wcsph" => resolve::<WcsphParams>(params).map(|r| r.1),
+        "isph" | "cisph1" | "cisph2" => resolve::<ProjectionParams>(params).map(|r| r.1),
         _ => Err(ParamError { path: String::new(), message: format!("unknown method `{name}`") }),
     }
 }
@@ -93,6 +96,9 @@ pub fn resolve_method(name: &str, params: &Mapping) -> Result<Mapping, ParamErro
 pub fn make_method(name: &str, params: &Mapping) -> Result<Box<dyn Method>, ParamError> {
     Ok(match name {
         "wcsph" => Box::new(Wcsph::new(resolve(params)?.0)),
+        "isph" => Box::new(Projection::isph(resolve(params)?.0)),
+        "cisph1" => Box::new(Projection::cisph1(resolve(params)?.0)),
+        "cisph2" => Box::new(Projection::cisph2(resolve(params)?.0)),
         _ => return Err(ParamError { path: String::new(), message: format!("unknown method `{name}`") }),
     })
 }

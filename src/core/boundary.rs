@@ -1,0 +1,219 @@
+//! Wall conditions of the projection methods (docs/method.md §8): the Neumann rows (26) with Ma's
+//! gradient (§7, §8.2), the dummy-particle pressure extrapolation (§8.3) and the velocity condition (§8.4).
+//!
+//! Wall particles carry pressure unknowns; a wall particle is *wet* when a fluid particle lies within 2h
+//! and Ma's stencil (fluid and wall neighbours, no dummies) is non-degenerate. Dry wall particles get
+//! p = 0 and no row. Free-surface particles are known (p = 0) columns and are dropped from every row.
+//! Imports core only.
+
+use super::neighbours::NeighbourList;
+use super::operators::MaGradient;
+use super::particles::Kind;
+
+/// Whether wall particle `i` carries an unknown: some fluid particle lies within the list's radius and
+/// Ma's normal-derivative row exists. `scratch` is reused (its contents are overwritten).
+pub fn wall_is_wet(
+    ma: &MaGradient,
+    kind: &[Kind],
+    nbrs: &NeighbourList,
+    i: usize,
+    normal: [f64; 2],
+    scratch: &mut Vec<(u32, f64)>,
+) -> bool {
+    if !nbrs.of(i).iter().any(|&j| kind[j as usize] == Kind::Fluid) {
+        return false;
+    }
+    scratch.clear();
+    ma.normal_derivative_row(i, normal, scratch)
+}
+
+/// Push the Neumann row (26b) of wall particle `i` into `out` as (particle, coefficient), diagonal first:
+/// A_II = −Σ_J Γ_IJ, A_IJ = Γ_IJ with Γ_IJ = n·(Γ^x, Γ^y)_IJ (1/m), and return the right-hand side
+/// B_I = ρ0 n·[(u*_I − u^n_I)/Δt − U̇_I] (Pa/m). Returns None for a degenerate stencil (nothing pushed).
+#[allow(clippy::too_many_arguments)]
+pub fn wall_neumann_row(
+    ma: &MaGradient,
+    i: usize,
+    normal: [f64; 2],
+    u_star: [f64; 2],
+    u_n: [f64; 2],
+    wall_accel: [f64; 2],
+    rho0: f64,
+    dt: f64,
+    out: &mut Vec<(u32, f64)>,
+) -> Option<f64> {
+    if !ma.normal_derivative_row(i, normal, out) {
+        return None;
+    }
+    let a = [(u_star[0] - u_n[0]) / dt - wall_accel[0], (u_star[1] - u_n[1]) / dt - wall_accel[1]];
+    Some(rho0 * (normal[0] * a[0] + normal[1] * a[1]))
+}
+
+/// For every dummy particle, its nearest wall particle (§8.3), by brute force over the walls (dummies and
+/// walls never move in the computational frame, so this is done once). Entries for non-dummies are
+/// `u32::MAX`.
+pub fn nearest_wall_of_dummies(pos: &[[f64; 2]], kind: &[Kind]) -> Vec<u32> {
+    let walls: Vec<usize> = (0..pos.len()).filter(|&i| kind[i] == Kind::Wall).collect();
+    (0..pos.len())
+        .map(|d| {
+            if kind[d] != Kind::Dummy {
+                return u32::MAX;
+            }
+            let mut best = (f64::INFINITY, u32::MAX);
+            for &w in &walls {
+                let (dx, dy) = (pos[d][0] - pos[w][0], pos[d][1] - pos[w][1]);
+                let r2 = dx * dx + dy * dy;
+                // strict: the first wall at the smallest distance wins, so ties resolve by index
+                if r2 < best.0 {
+                    best = (r2, w as u32);
+                }
+            }
+            best.1
+        })
+        .collect()
+}
+
+/// Dummy pressures (§8.3): p_d = p_w + ρ0 (g_eff − U̇)·(r_d − r_w), w the nearest wall particle.
+pub fn extrapolate_dummy_pressure(
+    pos: &[[f64; 2]],
+    nearest_wall: &[u32],
+    accel: [f64; 2],
+    rho0: f64,
+    p: &mut [f64],
+) {
+    for d in 0..pos.len() {
+        let w = nearest_wall[d];
+        if w == u32::MAX {
+            continue;
+        }
+        let w = w as usize;
+        let dr = [pos[d][0] - pos[w][0], pos[d][1] - pos[w][1]];
+        p[d] = p[w] + rho0 * (accel[0] * dr[0] + accel[1] * dr[1]);
+    }
+}
+
+/// Velocity condition (24) as in §8.4 for fluid particle `i`: with w the nearest wall particle among its
+/// neighbours and d = (r_i − r_w)·n_w, a particle closer than `min_gap` (s/2) that moves towards the wall
+/// ((u_i − U_w)·n_w < 0) loses its normal relative velocity and is put back to d = `min_gap`. Particles
+/// moving away are left alone (jets must be able to leave a wall). Returns true when it clamped.
+pub fn clamp_at_wall(
+    i: usize,
+    nbrs: &NeighbourList,
+    kind: &[Kind],
+    normal: &[[f64; 2]],
+    wall_vel: &[[f64; 2]],
+    pos_walls: &[[f64; 2]],
+    min_gap: f64,
+    x: &mut [f64; 2],
+    u: &mut [f64; 2],
+) -> bool {
+    let mut best = (f64::INFINITY, usize::MAX);
+    for &j in nbrs.of(i) {
+        let j = j as usize;
+        if kind[j] != Kind::Wall {
+            continue;
+        }
+        let (dx, dy) = (x[0] - pos_walls[j][0], x[1] - pos_walls[j][1]);
+        let r2 = dx * dx + dy * dy;
+        if r2 < best.0 {
+            best = (r2, j);
+        }
+    }
+    let w = best.1;
+    if w == usize::MAX {
+        return false;
+    }
+    let n = normal[w];
+    let d = (x[0] - pos_walls[w][0]) * n[0] + (x[1] - pos_walls[w][1]) * n[1];
+    let un = (u[0] - wall_vel[w][0]) * n[0] + (u[1] - wall_vel[w][1]) * n[1];
+    if d < min_gap && un < 0.0 {
+        u[0] -= un * n[0];
+        u[1] -= un * n[1];
+        x[0] += (min_gap - d) * n[0];
+        x[1] += (min_gap - d) * n[1];
+        return true;
+    }
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::neighbours::CellGrid;
+
+    /// A flat bottom wall row at y = 0, dummies below, a fluid lattice above at y = (j + 1/2)s.
+    fn bed(s: f64) -> (Vec<[f64; 2]>, Vec<Kind>, Vec<[f64; 2]>) {
+        let (mut pos, mut kind, mut normal) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..20 {
+            for j in 0..6 {
+                pos.push([(i as f64 + 0.5) * s, (j as f64 + 0.5) * s]);
+                kind.push(Kind::Fluid);
+                normal.push([0.0, 0.0]);
+            }
+            for l in 0..3 {
+                pos.push([(i as f64 + 0.5) * s, -(l as f64) * s]);
+                kind.push(if l == 0 { Kind::Wall } else { Kind::Dummy });
+                normal.push(if l == 0 { [0.0, 1.0] } else { [0.0, 0.0] });
+            }
+        }
+        (pos, kind, normal)
+    }
+
+    #[test]
+    fn neumann_row_is_exact_for_hydrostatic_pressure() {
+        let s = 0.05;
+        let (pos, kind, normal) = bed(s);
+        let h = 1.8 * s;
+        let mut grid = CellGrid::new([-1.0, -1.0], [2.0, 2.0], 2.0 * h);
+        let mut nbrs = NeighbourList::default();
+        grid.build(&pos, 2.0 * h, &mut nbrs);
+        let include: Vec<bool> = kind.iter().map(|&k| k != Kind::Dummy).collect();
+        let ma = MaGradient::new(&pos, &nbrs, &include, h);
+        let (rho0, g) = (1000.0, 9.81);
+        let p: Vec<f64> = pos.iter().map(|x| rho0 * g * (0.3 - x[1])).collect();
+        let dt = 1e-3;
+        let mut row = Vec::new();
+        let mut scratch = Vec::new();
+        for i in (0..pos.len()).filter(|&i| kind[i] == Kind::Wall) {
+            assert!(wall_is_wet(&ma, &kind, &nbrs, i, normal[i], &mut scratch));
+            row.clear();
+            let b =
+                wall_neumann_row(&ma, i, normal[i], [0.0, -g * dt], [0.0, 0.0], [0.0; 2], rho0, dt, &mut row)
+                    .unwrap();
+            let lhs: f64 = row.iter().map(|&(j, c)| c * p[j as usize]).sum();
+            assert!((lhs - b).abs() < 1e-9 * rho0 * g, "wall {i}: {lhs} vs {b}");
+        }
+        // dummies: the extrapolation continues the hydrostatic field exactly
+        let nearest = nearest_wall_of_dummies(&pos, &kind);
+        let mut q = p.clone();
+        for d in 0..q.len() {
+            if kind[d] == Kind::Dummy {
+                q[d] = 0.0;
+            }
+        }
+        extrapolate_dummy_pressure(&pos, &nearest, [0.0, -g], rho0, &mut q);
+        for d in 0..q.len() {
+            assert!((q[d] - p[d]).abs() < 1e-9 * rho0 * g, "dummy {d}");
+        }
+    }
+
+    #[test]
+    fn clamp_only_particles_moving_towards_the_wall() {
+        let s = 0.05;
+        let (pos, kind, normal) = bed(s);
+        let mut grid = CellGrid::new([-1.0, -1.0], [2.0, 2.0], 3.6 * s);
+        let mut nbrs = NeighbourList::default();
+        grid.build(&pos, 3.6 * s, &mut nbrs);
+        let vel = vec![[0.0; 2]; pos.len()];
+        let i = 5 * 9; // the bottom fluid particle of column 5
+        assert_eq!(kind[i], Kind::Fluid);
+        let mut x = [pos[i][0], 0.2 * s];
+        let mut u = [0.3, -1.0];
+        assert!(clamp_at_wall(i, &nbrs, &kind, &normal, &vel, &pos, 0.5 * s, &mut x, &mut u));
+        assert!((x[1] - 0.5 * s).abs() < 1e-12 && u == [0.3, 0.0]);
+        let mut x = [pos[i][0], 0.2 * s];
+        let mut u = [0.3, 1.0];
+        assert!(!clamp_at_wall(i, &nbrs, &kind, &normal, &vel, &pos, 0.5 * s, &mut x, &mut u));
+        assert!(u == [0.3, 1.0] && x[1] == 0.2 * s);
+    }
+}

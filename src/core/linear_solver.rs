@@ -1,0 +1,1563 @@
+//! Sparse solve of the pressure system A p = b (docs/method.md §10, Eq. 31): A is non-symmetric, assembled
+//! row by row into a [`CsrMatrix`], with interior rows ~ 1/s² and wall rows ~ 1/s, so each row is scaled by
+//! its largest |a_ij| before solving. Two solvers: faer's sparse LU (`Par::Seq`, symbolic factorisation
+//! reused while the pattern repeats) and BiCGSTAB (van der Vorst 1992) with ILU(0), Jacobi or no
+//! preconditioner. Imports std, faer and thiserror only.
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
+use faer::sparse::linalg::LuError;
+use faer::sparse::{FaerError, SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par};
+
+/// Most LU solves per call: one solve plus up to two steps of iterative refinement
+/// x ← x + (DA)⁻¹ D (b − A x), used only when the first solve misses `rtol`.
+const LU_MAX_SOLVES: u32 = 3;
+
+/// A BiCGSTAB inner product (u, w) counts as zero when |(u, w)| ≤ ε ‖u‖ ‖w‖, i.e. the cosine of the angle
+/// between the vectors is below rounding.
+const BREAKDOWN_COSINE: f64 = f64::EPSILON;
+
+/// Square or rectangular sparse matrix in compressed sparse row form.
+///
+/// Row i holds the entries `col_indices[k], values[k]` for `k` in `row_offsets[i]..row_offsets[i + 1]`,
+/// sorted by column with no repeated column. Explicit zeros are kept, so a pattern assembled from the same
+/// neighbour pairs stays the same pattern whatever the values.
+#[derive(Clone, Debug)]
+pub struct CsrMatrix {
+    n_cols: usize,
+    row_offsets: Vec<usize>,
+    col_indices: Vec<usize>,
+    values: Vec<f64>,
+    /// The row being pushed, sorted here before it is appended.
+    row_scratch: Vec<(usize, f64)>,
+}
+
+impl PartialEq for CsrMatrix {
+    fn eq(&self, other: &Self) -> bool {
+        self.n_cols == other.n_cols
+            && self.row_offsets == other.row_offsets
+            && self.col_indices == other.col_indices
+            && self.values == other.values
+    }
+}
+
+impl Default for CsrMatrix {
+    fn default() -> Self {
+        Self::new(0)
+    }
+}
+
+impl CsrMatrix {
+    /// Empty matrix (zero rows) whose rows will have `n_cols` columns.
+    pub fn new(n_cols: usize) -> Self {
+        Self::with_capacity(n_cols, 0, 0)
+    }
+
+    /// Empty matrix with room for `rows` rows and `nnz` stored entries before reallocating.
+    pub fn with_capacity(n_cols: usize, rows: usize, nnz: usize) -> Self {
+        let mut row_offsets = Vec::with_capacity(rows + 1);
+        row_offsets.push(0);
+        Self {
+            n_cols,
+            row_offsets,
+            col_indices: Vec::with_capacity(nnz),
+            values: Vec::with_capacity(nnz),
+            row_scratch: Vec::new(),
+        }
+    }
+
+    /// Removes every row and sets the column count, keeping the allocated capacity: re-filling with a
+    /// matrix no larger (in rows, stored entries and longest row) than any before does not reallocate.
+    pub fn clear(&mut self, n_cols: usize) {
+        self.n_cols = n_cols;
+        self.row_offsets.clear();
+        self.row_offsets.push(0);
+        self.col_indices.clear();
+        self.values.clear();
+    }
+
+    /// Appends the next row from `(column, value)` pairs in any order. Pairs with the same column are
+    /// summed in increasing order of value, so the sum does not depend on the order they were pushed in.
+    ///
+    /// # Panics
+    /// If a column is `>= n_cols`.
+    pub fn push_row<I: IntoIterator<Item = (usize, f64)>>(&mut self, entries: I) {
+        self.row_scratch.clear();
+        for (col, value) in entries {
+            assert!(col < self.n_cols, "column {col} out of range for {} columns", self.n_cols);
+            self.row_scratch.push((col, value));
+        }
+        // In place and allocation-free (unlike the stable sort).
+        self.row_scratch.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let start = self.col_indices.len();
+        for &(col, value) in &self.row_scratch {
+            if self.col_indices.len() > start && self.col_indices.last() == Some(&col) {
+                *self.values.last_mut().expect("pushed with the column") += value;
+            } else {
+                self.col_indices.push(col);
+                self.values.push(value);
+            }
+        }
+        self.row_offsets.push(self.col_indices.len());
+    }
+
+    /// Number of rows pushed so far.
+    pub fn n_rows(&self) -> usize {
+        self.row_offsets.len() - 1
+    }
+
+    /// Number of columns.
+    pub fn n_cols(&self) -> usize {
+        self.n_cols
+    }
+
+    /// Number of stored entries (explicit zeros included).
+    pub fn nnz(&self) -> usize {
+        self.col_indices.len()
+    }
+
+    /// Row offsets, length `n_rows + 1`, starting at 0.
+    pub fn row_offsets(&self) -> &[usize] {
+        &self.row_offsets
+    }
+
+    /// Column index of each stored entry, sorted within each row.
+    pub fn col_indices(&self) -> &[usize] {
+        &self.col_indices
+    }
+
+    /// Value of each stored entry.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// Values, to change them in place while keeping the pattern.
+    pub fn values_mut(&mut self) -> &mut [f64] {
+        &mut self.values
+    }
+
+    /// Columns and values of row `i`.
+    pub fn row(&self, i: usize) -> (&[usize], &[f64]) {
+        let range = self.row_offsets[i]..self.row_offsets[i + 1];
+        (&self.col_indices[range.clone()], &self.values[range])
+    }
+
+    /// Allocated room as (rows, stored entries, entries of one row).
+    pub fn capacity(&self) -> (usize, usize, usize) {
+        let nnz = self.col_indices.capacity().min(self.values.capacity());
+        (self.row_offsets.capacity() - 1, nnz, self.row_scratch.capacity())
+    }
+
+    /// y = A x.
+    pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        assert_eq!(x.len(), self.n_cols, "x has the wrong length");
+        assert_eq!(y.len(), self.n_rows(), "y has the wrong length");
+        for (i, y_i) in y.iter_mut().enumerate() {
+            let (cols, vals) = self.row(i);
+            *y_i = cols.iter().zip(vals).map(|(&j, &a_ij)| a_ij * x[j]).sum();
+        }
+    }
+}
+
+/// Preconditioner M ≈ A of BiCGSTAB, built from the row-scaled matrix DA.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Preconditioner {
+    /// Incomplete LU with the pattern of A (no fill): L unit lower and U upper triangular with
+    /// (LU)_ij = a_ij wherever a_ij is stored (Saad 2003, Alg. 10.4). Exact for triangular and tridiagonal A.
+    Ilu0,
+    /// M = diag((DA)_ii). With the default row scaling this is the identity on rows whose diagonal is
+    /// their largest entry, so it acts only on the other rows (and on signs).
+    Jacobi,
+    /// M = I.
+    None,
+}
+
+/// Which solver [`LinearSolver::solve`] uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolverKind {
+    /// faer's sparse LU with partial pivoting and a COLAMD column ordering, `Par::Seq`, of DA converted to
+    /// CSC each call. The symbolic factorisation (COLAMD included) is reused while the CSR pattern equals
+    /// the previous call's (checked by comparing offsets and indices); the numeric one is redone each call
+    /// that needs a solve. Allocates inside faer (symbolic and numeric factors).
+    SparseLu,
+    /// Preconditioned BiCGSTAB (van der Vorst 1992). Allocates nothing after the first call at a size.
+    Bicgstab {
+        /// Preconditioner, factored once per call.
+        preconditioner: Preconditioner,
+    },
+}
+
+/// Knobs of [`LinearSolver::solve`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolverParams {
+    /// Solver. Default [`SolverKind::SparseLu`] (method.md §10: LU for N ≲ 10⁴).
+    pub kind: SolverKind,
+    /// Converged when ‖D(b − A x)‖₂ ≤ rtol ‖D b‖₂, D the row scaling (identity if off). Default 1e-8.
+    pub rtol: f64,
+    /// Most BiCGSTAB iterations; for LU, most solves (capped at 3: one plus two refinement steps).
+    /// Default 1000.
+    pub max_iters: u32,
+    /// Row scaling D = diag(1 / max_j |a_ij|): every row of DA has largest entry 1 in magnitude. Chosen over
+    /// 1/|a_ii| because it is defined for every non-zero row, even where the diagonal is small. Default true.
+    pub row_scaling: bool,
+}
+
+impl Default for SolverParams {
+    fn default() -> Self {
+        Self { kind: SolverKind::SparseLu, rtol: 1e-8, max_iters: 1000, row_scaling: true }
+    }
+}
+
+/// What a successful solve did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveInfo {
+    /// BiCGSTAB iterations, or LU solves (1, or 2–3 with refinement); 0 if the initial guess already met
+    /// the tolerance.
+    pub iterations: u32,
+    /// True residual of the unscaled system, ‖b − A x‖₂ / ‖b‖₂, computed at the end.
+    pub rel_residual: f64,
+    /// ‖D(b − A x)‖₂ / ‖D b‖₂, the quantity compared with `rtol`.
+    pub scaled_rel_residual: f64,
+    /// Solver used.
+    pub kind: SolverKind,
+}
+
+/// Why a solve failed. On every error `x` is finite: the last iterate, or the initial guess if an iterate
+/// was not finite.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    /// The tolerance was not met within `max_iters`; residuals as in [`SolveInfo`].
+    #[error(
+        "no convergence after {iterations} iterations: relative residual {rel_residual:.3e} \
+         (row-scaled {scaled_rel_residual:.3e})"
+    )]
+    NoConvergence { iterations: u32, rel_residual: f64, scaled_rel_residual: f64 },
+    /// The matrix, or a preconditioner built from it, is singular. `index` is the row for a zero row, a
+    /// zero ILU(0) pivot or Jacobi diagonal; the elimination step for a structurally singular LU; the
+    /// first non-finite entry of the LU solution when a pivot is zero in value only.
+    #[error("singular system: {what} at index {index}")]
+    Singular { index: usize, what: &'static str },
+    /// BiCGSTAB could not continue: an inner product `what` vanished at the first iteration after a
+    /// (re)start, where restarting cannot help.
+    #[error("bicgstab breakdown at iteration {iterations}: {what} = {value:.3e}")]
+    Breakdown { iterations: u32, what: &'static str, value: f64 },
+    /// NaN or infinity in the input (`what` is "matrix", "right-hand side" or "initial guess") or in the
+    /// computed solution.
+    #[error("non-finite value in the {what} at index {index}")]
+    NotFinite { what: &'static str, index: usize },
+    /// faer failed for another reason (out of memory, index overflow).
+    #[error("sparse lu failed: {0}")]
+    Faer(FaerError),
+}
+
+/// Row scaling D and the scaled system DA, Db.
+#[derive(Default)]
+struct RowScaling {
+    /// d_i = 1 / max_j |a_ij| (or 1 when scaling is off).
+    d: Vec<f64>,
+    /// d_i a_ij, in the CSR order of A.
+    values: Vec<f64>,
+}
+
+/// BiCGSTAB vectors, length n, and the initial guess (restored if the iterate is not finite).
+#[derive(Default)]
+struct Krylov {
+    x_initial: Vec<f64>,
+    r: Vec<f64>,
+    r_hat: Vec<f64>,
+    p: Vec<f64>,
+    p_hat: Vec<f64>,
+    v: Vec<f64>,
+    s: Vec<f64>,
+    s_hat: Vec<f64>,
+    t: Vec<f64>,
+}
+
+/// Factored preconditioner of DA.
+#[derive(Default)]
+struct PreconditionerFactors {
+    /// ILU(0): strict lower part holds L (unit diagonal implied), the rest U, in the CSR order of A.
+    ilu_values: Vec<f64>,
+    /// Position of a_ii in the CSR arrays.
+    diag_pos: Vec<usize>,
+    /// Column → position in the current row, `usize::MAX` elsewhere (ILU(0) factorisation only).
+    position_of_col: Vec<usize>,
+    /// Jacobi: 1 / (DA)_ii.
+    inv_diag: Vec<f64>,
+}
+
+/// faer LU state kept between calls.
+#[derive(Default)]
+struct SparseLuCache {
+    /// CSR pattern of the matrix the symbolic factorisation was made for.
+    pattern_row_offsets: Vec<usize>,
+    pattern_col_indices: Vec<usize>,
+    /// CSC of DA: column pointers, row indices, values, and the CSR position of each CSC entry.
+    csc_col_ptr: Vec<usize>,
+    csc_row_idx: Vec<usize>,
+    csc_values: Vec<f64>,
+    csc_from_csr: Vec<usize>,
+    symbolic: Option<SymbolicLu<usize>>,
+    numeric: NumericLu<usize, f64>,
+    workspace: Option<MemBuffer>,
+    workspace_req: StackReq,
+}
+
+/// Solver for A x = b holding every scratch vector and the LU factorisation, created once and reused
+/// each time step.
+#[derive(Default)]
+pub struct LinearSolver {
+    scaling: RowScaling,
+    krylov: Krylov,
+    factors: PreconditionerFactors,
+    lu: SparseLuCache,
+    symbolic_factorisations: u64,
+}
+
+impl LinearSolver {
+    /// Solver with no scratch allocated yet; the first call sizes it.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// How many symbolic LU factorisations were computed so far (one per change of pattern).
+    pub fn symbolic_factorisations(&self) -> u64 {
+        self.symbolic_factorisations
+    }
+
+    /// Solves A x = b. On entry `x` is the initial guess (warm start: the previous step's pressure); on
+    /// success it meets ‖D(b − A x)‖₂ ≤ rtol ‖D b‖₂. A zero `b` gives x = 0 at once. A system singular up
+    /// to a constant (enclosed cavity, method.md §10) must be pinned by the caller first.
+    ///
+    /// The BiCGSTAB path allocates nothing once the solver has seen a matrix at least as large (rows and
+    /// stored entries); the LU path allocates inside faer.
+    ///
+    /// # Panics
+    /// If A is not square or `b`, `x` do not have its size.
+    pub fn solve(
+        &mut self,
+        a: &CsrMatrix,
+        b: &[f64],
+        x: &mut [f64],
+        params: &SolverParams,
+    ) -> Result<SolveInfo, SolveError> {
+        let n = a.n_rows();
+        assert_eq!(a.n_cols(), n, "matrix is not square");
+        assert_eq!(b.len(), n, "right-hand side has the wrong length");
+        assert_eq!(x.len(), n, "initial guess has the wrong length");
+        check_finite(a.values(), "matrix")?;
+        check_finite(b, "right-hand side")?;
+        check_finite(x, "initial guess")?;
+        self.krylov.resize(n);
+        self.krylov.x_initial.copy_from_slice(x);
+        let b_norm = norm(b);
+        if b_norm == 0.0 {
+            x.fill(0.0);
+            return Ok(SolveInfo {
+                iterations: 0,
+                rel_residual: 0.0,
+                scaled_rel_residual: 0.0,
+                kind: params.kind,
+            });
+        }
+
+        self.scaling.fill(a, params.row_scaling)?;
+        let d = &self.scaling.d;
+        let scaled_b_norm = norm_scaled(d, b);
+        let tol = params.rtol * scaled_b_norm;
+        let iterations = match params.kind {
+            SolverKind::SparseLu => self.sparse_lu_solves(a, b, x, tol, params.max_iters)?,
+            SolverKind::Bicgstab { preconditioner } => {
+                self.factors.factor(a, &self.scaling.values, preconditioner)?;
+                bicgstab(
+                    a,
+                    &self.scaling,
+                    &self.factors,
+                    preconditioner,
+                    &mut self.krylov,
+                    b,
+                    x,
+                    tol,
+                    params.max_iters,
+                )?
+            }
+        };
+        if let Err(e) = check_finite(x, "solution") {
+            x.copy_from_slice(&self.krylov.x_initial);
+            return Err(e);
+        }
+
+        let (residual, scaled_residual) = scaled_residual(a, &self.scaling.d, b, x, &mut self.krylov.r);
+        let rel_residual = residual / b_norm;
+        let scaled_rel_residual = scaled_residual / scaled_b_norm;
+        if scaled_residual <= tol {
+            Ok(SolveInfo { iterations, rel_residual, scaled_rel_residual, kind: params.kind })
+        } else {
+            Err(SolveError::NoConvergence { iterations, rel_residual, scaled_rel_residual })
+        }
+    }
+
+    /// x ← x + (DA)⁻¹ D(b − A x) until the tolerance is met or `min(max_iters, 3)` solves were made;
+    /// factors only if a solve is needed. Returns the number of solves.
+    fn sparse_lu_solves(
+        &mut self,
+        a: &CsrMatrix,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iters: u32,
+    ) -> Result<u32, SolveError> {
+        let n = a.n_rows();
+        let max_solves = max_iters.min(LU_MAX_SOLVES);
+        let mut solves = 0;
+        loop {
+            let r = &mut self.krylov.r;
+            let (_, r_norm) = scaled_residual(a, &self.scaling.d, b, x, r);
+            if r_norm <= tol || solves >= max_solves {
+                return Ok(solves);
+            }
+            if solves == 0 {
+                self.factor_lu(a)?;
+            }
+            let lu = &mut self.lu;
+            let symbolic = lu.symbolic.as_ref().expect("factor_lu sets the symbolic factorisation");
+            let stack = MemStack::new(lu.workspace.as_mut().expect("factor_lu sizes the workspace"));
+            let r = &mut self.krylov.r;
+            LuRef::new_unchecked(symbolic, &lu.numeric).solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(r, n, 1),
+                Par::Seq,
+                stack,
+            );
+            // A pivot that is zero in value (not in pattern) passes faer and shows as inf/NaN here.
+            if let Some(index) = r.iter().position(|v| !v.is_finite()) {
+                return Err(SolveError::Singular {
+                    index,
+                    what: "non-finite sparse lu solution (zero pivot)",
+                });
+            }
+            x.iter_mut().zip(r.iter()).for_each(|(x_i, delta_i)| *x_i += delta_i);
+            solves += 1;
+        }
+    }
+
+    /// Numeric LU of DA, after a symbolic one if the CSR pattern differs from the last one factored.
+    fn factor_lu(&mut self, a: &CsrMatrix) -> Result<(), SolveError> {
+        let n = a.n_rows();
+        let lu = &mut self.lu;
+        let same_pattern = lu.symbolic.is_some()
+            && lu.pattern_row_offsets == a.row_offsets()
+            && lu.pattern_col_indices == a.col_indices();
+        if !same_pattern {
+            lu.symbolic = None;
+            // isphr fix: faer 0.24 keeps the previous size's L/U column pointers in a reused NumericLu and
+            // panics in the solve when the system shrinks (col_ptr.len() = 817 vs n + 1 = 814); start afresh
+            lu.numeric = NumericLu::new();
+            transpose_pattern(a, &mut lu.csc_col_ptr, &mut lu.csc_row_idx, &mut lu.csc_from_csr);
+            let pattern = SymbolicSparseColMatRef::new_checked(n, n, &lu.csc_col_ptr, None, &lu.csc_row_idx);
+            lu.symbolic = Some(factorize_symbolic_lu(pattern, Default::default()).map_err(SolveError::Faer)?);
+            lu.pattern_row_offsets.clear();
+            lu.pattern_row_offsets.extend_from_slice(a.row_offsets());
+            lu.pattern_col_indices.clear();
+            lu.pattern_col_indices.extend_from_slice(a.col_indices());
+            self.symbolic_factorisations += 1;
+        }
+        let symbolic = lu.symbolic.as_ref().expect("set above");
+
+        lu.csc_values.clear();
+        lu.csc_values.extend(lu.csc_from_csr.iter().map(|&k| self.scaling.values[k]));
+        let req = symbolic
+            .factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default())
+            .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
+        if lu.workspace.is_none() || lu.workspace_req.or(req) != lu.workspace_req {
+            lu.workspace_req = lu.workspace_req.or(req);
+            lu.workspace = Some(
+                MemBuffer::try_new(lu.workspace_req)
+                    .map_err(|_| FaerError::OutOfMemory)
+                    .map_err(SolveError::Faer)?,
+            );
+        }
+        let stack = MemStack::new(lu.workspace.as_mut().expect("sized above"));
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &lu.csc_col_ptr, None, &lu.csc_row_idx);
+        let da = SparseColMatRef::new(pattern, &lu.csc_values);
+        match symbolic.factorize_numeric_lu(&mut lu.numeric, da, Par::Seq, stack, Default::default()) {
+            Ok(_) => Ok(()),
+            Err(LuError::SymbolicSingular { index }) => {
+                Err(SolveError::Singular { index, what: "no pivot in sparse lu (structurally singular)" })
+            }
+            Err(LuError::Generic(e)) => Err(SolveError::Faer(e)),
+        }
+    }
+}
+
+impl RowScaling {
+    /// d_i = 1 / max_j |a_ij| (1 if `row_scaling` is off) and d_i a_ij; a row with no non-zero is singular.
+    fn fill(&mut self, a: &CsrMatrix, row_scaling: bool) -> Result<(), SolveError> {
+        self.d.resize(a.n_rows(), 0.0);
+        self.values.resize(a.nnz(), 0.0);
+        for i in 0..a.n_rows() {
+            let range = a.row_offsets()[i]..a.row_offsets()[i + 1];
+            let row_max = a.values()[range.clone()].iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            if row_max == 0.0 {
+                return Err(SolveError::Singular { index: i, what: "zero row" });
+            }
+            let d_i = if row_scaling { 1.0 / row_max } else { 1.0 };
+            self.d[i] = d_i;
+            for k in range {
+                self.values[k] = d_i * a.values()[k];
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Krylov {
+    fn resize(&mut self, n: usize) {
+        for v in [
+            &mut self.x_initial,
+            &mut self.r,
+            &mut self.r_hat,
+            &mut self.p,
+            &mut self.p_hat,
+            &mut self.v,
+            &mut self.s,
+            &mut self.s_hat,
+            &mut self.t,
+        ] {
+            v.resize(n, 0.0);
+        }
+    }
+}
+
+impl PreconditionerFactors {
+    /// Builds M from the scaled values `da` (CSR order of `a`).
+    fn factor(&mut self, a: &CsrMatrix, da: &[f64], kind: Preconditioner) -> Result<(), SolveError> {
+        let n = a.n_rows();
+        match kind {
+            Preconditioner::None => Ok(()),
+            Preconditioner::Jacobi => {
+                self.inv_diag.resize(n, 0.0);
+                for i in 0..n {
+                    let a_ii = diagonal_position(a, i).map_or(0.0, |k| da[k]);
+                    if a_ii == 0.0 {
+                        return Err(SolveError::Singular {
+                            index: i,
+                            what: "zero diagonal (jacobi preconditioner)",
+                        });
+                    }
+                    self.inv_diag[i] = 1.0 / a_ii;
+                }
+                Ok(())
+            }
+            Preconditioner::Ilu0 => self.factor_ilu0(a, da),
+        }
+    }
+
+    /// ILU(0), IKJ order: for each row i and each k < i stored in it, l_ik = a_ik / u_kk, then
+    /// a_ij ← a_ij − l_ik u_kj for the j > k stored in both rows i and k.
+    fn factor_ilu0(&mut self, a: &CsrMatrix, da: &[f64]) -> Result<(), SolveError> {
+        let n = a.n_rows();
+        let (offsets, cols) = (a.row_offsets(), a.col_indices());
+        self.ilu_values.clear();
+        self.ilu_values.extend_from_slice(da);
+        self.diag_pos.resize(n, 0);
+        for i in 0..n {
+            self.diag_pos[i] = diagonal_position(a, i)
+                .ok_or(SolveError::Singular { index: i, what: "zero pivot (ilu(0) preconditioner)" })?;
+        }
+        self.position_of_col.clear();
+        self.position_of_col.resize(n, usize::MAX);
+        let lu = &mut self.ilu_values;
+        for i in 0..n {
+            let row = offsets[i]..offsets[i + 1];
+            for k in row.clone() {
+                self.position_of_col[cols[k]] = k;
+            }
+            for k in offsets[i]..self.diag_pos[i] {
+                let c = cols[k];
+                let l_ic = lu[k] / lu[self.diag_pos[c]];
+                lu[k] = l_ic;
+                for m in self.diag_pos[c] + 1..offsets[c + 1] {
+                    let w = self.position_of_col[cols[m]];
+                    if w != usize::MAX {
+                        lu[w] -= l_ic * lu[m];
+                    }
+                }
+            }
+            for k in row {
+                self.position_of_col[cols[k]] = usize::MAX;
+            }
+            let u_ii = lu[self.diag_pos[i]];
+            if u_ii == 0.0 || !u_ii.is_finite() {
+                return Err(SolveError::Singular { index: i, what: "zero pivot (ilu(0) preconditioner)" });
+            }
+        }
+        Ok(())
+    }
+
+    /// z = M⁻¹ y.
+    fn apply(&self, a: &CsrMatrix, kind: Preconditioner, y: &[f64], z: &mut [f64]) {
+        match kind {
+            Preconditioner::None => z.copy_from_slice(y),
+            Preconditioner::Jacobi => {
+                z.iter_mut().zip(y).zip(&self.inv_diag).for_each(|((z_i, y_i), d)| *z_i = d * y_i)
+            }
+            Preconditioner::Ilu0 => {
+                let (offsets, cols, lu) = (a.row_offsets(), a.col_indices(), &self.ilu_values);
+                // L w = y (unit diagonal), forward; then U z = w, backward, both in z.
+                for i in 0..z.len() {
+                    let lower = offsets[i]..self.diag_pos[i];
+                    z[i] = y[i] - lower.map(|k| lu[k] * z[cols[k]]).sum::<f64>();
+                }
+                for i in (0..z.len()).rev() {
+                    let upper = self.diag_pos[i] + 1..offsets[i + 1];
+                    let sum: f64 = upper.map(|k| lu[k] * z[cols[k]]).sum();
+                    z[i] = (z[i] - sum) / lu[self.diag_pos[i]];
+                }
+            }
+        }
+    }
+}
+
+/// How a BiCGSTAB cycle (from one choice of shadow residual r̂) ended.
+enum CycleEnd {
+    /// The recursively updated residual met the tolerance or was not finite, or iterations ran out.
+    Stopped,
+    /// An inner product vanished.
+    Breakdown { what: &'static str, value: f64 },
+}
+
+/// Right-preconditioned BiCGSTAB (van der Vorst 1992) on DA x = Db. Each cycle starts from the true
+/// residual r = D(b − A x) with r̂ = r; it is restarted (new r̂) when the recursive residual meets the
+/// tolerance but the true one does not, or after a breakdown that follows some progress. Returns the
+/// iteration count.
+#[allow(clippy::too_many_arguments)]
+fn bicgstab(
+    a: &CsrMatrix,
+    scaling: &RowScaling,
+    factors: &PreconditionerFactors,
+    preconditioner: Preconditioner,
+    k: &mut Krylov,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iters: u32,
+) -> Result<u32, SolveError> {
+    let mut iterations = 0;
+    loop {
+        let (_, r_norm) = scaled_residual(a, &scaling.d, b, x, &mut k.r);
+        // A non-finite residual ends the solve; `solve` then reports the non-finite solution.
+        if r_norm <= tol || iterations >= max_iters || !r_norm.is_finite() {
+            return Ok(iterations);
+        }
+        let cycle_start = iterations;
+        match bicgstab_cycle(
+            a,
+            scaling,
+            factors,
+            preconditioner,
+            k,
+            x,
+            r_norm,
+            tol,
+            max_iters,
+            &mut iterations,
+        ) {
+            CycleEnd::Stopped => {}
+            CycleEnd::Breakdown { what, value } if iterations == cycle_start + 1 => {
+                return Err(SolveError::Breakdown { iterations, what, value });
+            }
+            CycleEnd::Breakdown { .. } => {}
+        }
+    }
+}
+
+/// One BiCGSTAB cycle from r (in `k.r`, norm `r_norm`), with r̂ = r, p = v = 0, ρ = α = ω = 1:
+///
+/// ρ_i = (r̂, r), β = (ρ_i/ρ_{i−1})(α/ω), p = r + β(p − ω v), p̂ = M⁻¹p, v = DA p̂, α = ρ_i/(r̂, v),
+/// s = r − α v, ŝ = M⁻¹s, t = DA ŝ, ω = (t, s)/(t, t), x ← x + α p̂ + ω ŝ, r = s − ω t.
+#[allow(clippy::too_many_arguments)]
+fn bicgstab_cycle(
+    a: &CsrMatrix,
+    scaling: &RowScaling,
+    factors: &PreconditionerFactors,
+    preconditioner: Preconditioner,
+    k: &mut Krylov,
+    x: &mut [f64],
+    mut r_norm: f64,
+    tol: f64,
+    max_iters: u32,
+    iterations: &mut u32,
+) -> CycleEnd {
+    let da = |u: &[f64], w: &mut [f64]| scaled_mul_vec(a, &scaling.values, u, w);
+    k.r_hat.copy_from_slice(&k.r);
+    let r_hat_norm = r_norm;
+    k.p.fill(0.0);
+    k.v.fill(0.0);
+    let (mut rho_old, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+    while *iterations < max_iters {
+        *iterations += 1;
+        let rho = dot(&k.r_hat, &k.r);
+        if rho.abs() <= BREAKDOWN_COSINE * r_hat_norm * r_norm {
+            return CycleEnd::Breakdown { what: "rho = (r_hat, r)", value: rho };
+        }
+        let beta = (rho / rho_old) * (alpha / omega);
+        for ((p, r), v) in k.p.iter_mut().zip(&k.r).zip(&k.v) {
+            *p = r + beta * (*p - omega * v);
+        }
+        factors.apply(a, preconditioner, &k.p, &mut k.p_hat);
+        da(&k.p_hat, &mut k.v);
+        let r_hat_v = dot(&k.r_hat, &k.v);
+        if r_hat_v.abs() <= BREAKDOWN_COSINE * r_hat_norm * norm(&k.v) {
+            return CycleEnd::Breakdown { what: "(r_hat, v)", value: r_hat_v };
+        }
+        alpha = rho / r_hat_v;
+        for ((s, r), v) in k.s.iter_mut().zip(&k.r).zip(&k.v) {
+            *s = r - alpha * v;
+        }
+        let s_norm = norm(&k.s);
+        if s_norm <= tol {
+            axpy(alpha, &k.p_hat, x);
+            return CycleEnd::Stopped;
+        }
+        factors.apply(a, preconditioner, &k.s, &mut k.s_hat);
+        da(&k.s_hat, &mut k.t);
+        let t_s = dot(&k.t, &k.s);
+        let t_t = dot(&k.t, &k.t);
+        omega = if t_t > 0.0 { t_s / t_t } else { 0.0 };
+        axpy(alpha, &k.p_hat, x);
+        axpy(omega, &k.s_hat, x);
+        for ((r, s), t) in k.r.iter_mut().zip(&k.s).zip(&k.t) {
+            *r = s - omega * t;
+        }
+        r_norm = norm(&k.r);
+        if r_norm <= tol || !r_norm.is_finite() {
+            return CycleEnd::Stopped;
+        }
+        if t_s.abs() <= BREAKDOWN_COSINE * t_t.sqrt() * s_norm {
+            return CycleEnd::Breakdown { what: "omega", value: omega };
+        }
+        rho_old = rho;
+    }
+    CycleEnd::Stopped
+}
+
+/// r = D(b − A x); returns (‖b − A x‖₂, ‖r‖₂). Both solvers and the final check use this one formula,
+/// so "converged" means the same everywhere.
+fn scaled_residual(a: &CsrMatrix, d: &[f64], b: &[f64], x: &[f64], r: &mut [f64]) -> (f64, f64) {
+    let (mut unscaled, mut scaled) = (0.0, 0.0);
+    for i in 0..a.n_rows() {
+        let (cols, vals) = a.row(i);
+        let ax_i: f64 = cols.iter().zip(vals).map(|(&j, &a_ij)| a_ij * x[j]).sum();
+        let res = b[i] - ax_i;
+        r[i] = d[i] * res;
+        unscaled += res * res;
+        scaled += r[i] * r[i];
+    }
+    (unscaled.sqrt(), scaled.sqrt())
+}
+
+/// w = (DA) u, with `da` the scaled values in the CSR order of `a`.
+fn scaled_mul_vec(a: &CsrMatrix, da: &[f64], u: &[f64], w: &mut [f64]) {
+    let (offsets, cols) = (a.row_offsets(), a.col_indices());
+    for (i, w_i) in w.iter_mut().enumerate() {
+        let row = offsets[i]..offsets[i + 1];
+        *w_i = cols[row.clone()].iter().zip(&da[row]).map(|(&j, &v)| v * u[j]).sum();
+    }
+}
+
+/// CSC pattern of `a` (row indices sorted in each column) and, for each CSC entry, its CSR position.
+fn transpose_pattern(
+    a: &CsrMatrix,
+    col_ptr: &mut Vec<usize>,
+    row_idx: &mut Vec<usize>,
+    from_csr: &mut Vec<usize>,
+) {
+    let n = a.n_cols();
+    col_ptr.clear();
+    col_ptr.resize(n + 1, 0);
+    for &j in a.col_indices() {
+        col_ptr[j + 1] += 1;
+    }
+    for j in 0..n {
+        col_ptr[j + 1] += col_ptr[j];
+    }
+    row_idx.resize(a.nnz(), 0);
+    from_csr.resize(a.nnz(), 0);
+    // col_ptr[j] serves as the insertion cursor of column j, then is shifted back.
+    for i in 0..a.n_rows() {
+        for k in a.row_offsets()[i]..a.row_offsets()[i + 1] {
+            let j = a.col_indices()[k];
+            row_idx[col_ptr[j]] = i;
+            from_csr[col_ptr[j]] = k;
+            col_ptr[j] += 1;
+        }
+    }
+    for j in (1..=n).rev() {
+        col_ptr[j] = col_ptr[j - 1];
+    }
+    col_ptr[0] = 0;
+}
+
+/// CSR position of a_ii, if stored.
+fn diagonal_position(a: &CsrMatrix, i: usize) -> Option<usize> {
+    let start = a.row_offsets()[i];
+    a.row(i).0.binary_search(&i).ok().map(|k| start + k)
+}
+
+fn check_finite(v: &[f64], what: &'static str) -> Result<(), SolveError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(SolveError::NotFinite { what, index }),
+        None => Ok(()),
+    }
+}
+
+fn dot(u: &[f64], w: &[f64]) -> f64 {
+    u.iter().zip(w).map(|(a, b)| a * b).sum()
+}
+
+fn norm(u: &[f64]) -> f64 {
+    dot(u, u).sqrt()
+}
+
+/// ‖D u‖₂.
+fn norm_scaled(d: &[f64], u: &[f64]) -> f64 {
+    d.iter().zip(u).map(|(d_i, u_i)| (d_i * u_i).powi(2)).sum::<f64>().sqrt()
+}
+
+/// y ← y + α u.
+fn axpy(alpha: f64, u: &[f64], y: &mut [f64]) {
+    y.iter_mut().zip(u).for_each(|(y_i, u_i)| *y_i += alpha * u_i);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Instant;
+
+    /// Counts heap allocations per thread, so one test can check that BiCGSTAB allocates nothing while
+    /// other tests run beside it.
+    mod allocation_counter {
+        use std::alloc::{GlobalAlloc, Layout, System};
+        use std::cell::Cell;
+
+        pub struct Counting;
+
+        thread_local! {
+            static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+        }
+
+        fn count() {
+            // `try_with`: the allocator also runs while thread-locals are torn down.
+            let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        }
+
+        pub fn allocations() -> u64 {
+            ALLOCATIONS.with(|c| c.get())
+        }
+
+        unsafe impl GlobalAlloc for Counting {
+            unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+                count();
+                unsafe { System.alloc(layout) }
+            }
+            unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+                count();
+                unsafe { System.alloc_zeroed(layout) }
+            }
+            unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+                count();
+                unsafe { System.realloc(ptr, layout, new_size) }
+            }
+            unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+                unsafe { System.dealloc(ptr, layout) }
+            }
+        }
+    }
+
+    #[global_allocator]
+    static GLOBAL: allocation_counter::Counting = allocation_counter::Counting;
+
+    /// SplitMix64 (Steele, Lea & Flood 2014): small, seeded, good enough for test matrices.
+    struct SplitMix64(u64);
+
+    impl SplitMix64 {
+        fn next_u64(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        }
+        /// Uniform in [0, 1).
+        fn uniform(&mut self) -> f64 {
+            (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.uniform()
+        }
+        fn below(&mut self, n: usize) -> usize {
+            (self.next_u64() % n as u64) as usize
+        }
+    }
+
+    const ILU0: SolverKind = SolverKind::Bicgstab { preconditioner: Preconditioner::Ilu0 };
+    const JACOBI: SolverKind = SolverKind::Bicgstab { preconditioner: Preconditioner::Jacobi };
+    const PLAIN: SolverKind = SolverKind::Bicgstab { preconditioner: Preconditioner::None };
+    const ALL_KINDS: [SolverKind; 4] = [SolverKind::SparseLu, ILU0, JACOBI, PLAIN];
+
+    fn params(kind: SolverKind) -> SolverParams {
+        SolverParams { kind, ..SolverParams::default() }
+    }
+
+    fn random_vector(n: usize, rng: &mut SplitMix64) -> Vec<f64> {
+        (0..n).map(|_| rng.range(-1.0, 1.0)).collect()
+    }
+
+    fn mul(a: &CsrMatrix, x: &[f64]) -> Vec<f64> {
+        let mut y = vec![0.0; a.n_rows()];
+        a.mul_vec(x, &mut y);
+        y
+    }
+
+    fn max_abs_diff(u: &[f64], w: &[f64]) -> f64 {
+        u.iter().zip(w).fold(0.0, |m, (a, b)| f64::max(m, (a - b).abs()))
+    }
+
+    fn max_abs(u: &[f64]) -> f64 {
+        u.iter().fold(0.0, |m, a| f64::max(m, a.abs()))
+    }
+
+    /// Random non-symmetric rows with `per_row` off-diagonal entries in [−1, 1] (repeated columns
+    /// allowed, so duplicates get summed), |a_ii| ≥ 2 Σ_j≠i |a_ij| with random sign, each row then
+    /// multiplied by 10^U(−3, 3) so that row scaling matters. Entries are pushed in random order.
+    fn diagonally_dominant(n: usize, per_row: usize, rng: &mut SplitMix64) -> CsrMatrix {
+        let mut a = CsrMatrix::new(n);
+        let mut row = Vec::new();
+        for i in 0..n {
+            row.clear();
+            for _ in 0..per_row {
+                let j = rng.below(n - 1);
+                row.push((if j >= i { j + 1 } else { j }, rng.range(-1.0, 1.0)));
+            }
+            let off_sum: f64 = row.iter().map(|(_, v)| v.abs()).sum();
+            let sign = if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
+            let at = rng.below(row.len() + 1);
+            row.insert(at, (i, sign * 2.0 * off_sum * rng.range(1.0, 2.0)));
+            let scale = 10f64.powf(rng.range(-3.0, 3.0));
+            a.push_row(row.iter().map(|&(j, v)| (j, scale * v)));
+        }
+        a
+    }
+
+    /// −Δu + β·∇u on an m × m grid, h = 1/(m − 1), central differences: interior rows ~ 4/h². Left and
+    /// bottom edges are Dirichlet rows u_i = g (scale 1); right and top edges Neumann-like rows
+    /// (u_i − u_inward)/h = g (scale 1/h). The mix mimics interior, free-surface and wall rows.
+    fn convection_diffusion(m: usize, beta: (f64, f64)) -> CsrMatrix {
+        let h = 1.0 / (m - 1) as f64;
+        let id = |i: usize, j: usize| j * m + i;
+        let mut a = CsrMatrix::new(m * m);
+        for j in 0..m {
+            for i in 0..m {
+                let k = id(i, j);
+                if i == 0 || j == 0 {
+                    a.push_row([(k, 1.0)]);
+                } else if i == m - 1 {
+                    a.push_row([(k, 1.0 / h), (id(i - 1, j), -1.0 / h)]);
+                } else if j == m - 1 {
+                    a.push_row([(k, 1.0 / h), (id(i, j - 1), -1.0 / h)]);
+                } else {
+                    let (cx, cy) = (beta.0 / (2.0 * h), beta.1 / (2.0 * h));
+                    let d = 1.0 / (h * h);
+                    a.push_row([
+                        (k, 4.0 * d),
+                        (id(i + 1, j), -d + cx),
+                        (id(i - 1, j), -d - cx),
+                        (id(i, j + 1), -d + cy),
+                        (id(i, j - 1), -d - cy),
+                    ]);
+                }
+            }
+        }
+        a
+    }
+
+    /// Particles on an nx × ny lattice of spacing s, jittered by ±0.1 s, support 3.5 s (≈ 38 neighbours):
+    /// top row Dirichlet (free surface, scale 1), other edges wall rows Σ_j w_ij (p_i − p_j)/s (scale
+    /// 1/s), interior rows the ISPH-like Laplacian Σ_j V_j w_ij (p_j − p_i)/(r_ij s)² (scale 1/s²), with
+    /// random volumes V_j making it non-symmetric. Positions depend on `layout_seed`, volumes on `rng`.
+    fn sph_like(nx: usize, ny: usize, layout_seed: u64, rng: &mut SplitMix64) -> CsrMatrix {
+        let s = 1.0 / nx as f64;
+        let support = 3.5 * s;
+        let mut layout = SplitMix64(layout_seed);
+        let pos: Vec<(f64, f64)> = (0..nx * ny)
+            .map(|k| {
+                let (i, j) = ((k % nx) as f64, (k / nx) as f64);
+                ((i + layout.range(-0.1, 0.1)) * s, (j + layout.range(-0.1, 0.1)) * s)
+            })
+            .collect();
+        let volume: Vec<f64> = (0..nx * ny).map(|_| s * s * rng.range(0.8, 1.2)).collect();
+        let mut a = CsrMatrix::with_capacity(nx * ny, nx * ny, 45 * nx * ny);
+        let mut row = Vec::new();
+        for j in 0..ny {
+            for i in 0..nx {
+                let k = j * nx + i;
+                if j == ny - 1 {
+                    a.push_row([(k, 1.0)]);
+                    continue;
+                }
+                let wall = i == 0 || i == nx - 1 || j == 0;
+                row.clear();
+                let mut diag = 0.0;
+                for nj in j.saturating_sub(4)..(j + 5).min(ny) {
+                    for ni in i.saturating_sub(4)..(i + 5).min(nx) {
+                        let l = nj * nx + ni;
+                        let r = ((pos[l].0 - pos[k].0).powi(2) + (pos[l].1 - pos[k].1).powi(2)).sqrt();
+                        if l == k || r >= support {
+                            continue;
+                        }
+                        let q = r / support;
+                        let w = (1.0 - q).powi(4) * (1.0 + 4.0 * q);
+                        let a_kl = if wall { -w / s } else { volume[l] * w / (r * s).powi(2) };
+                        row.push((l, a_kl));
+                        diag -= a_kl;
+                    }
+                }
+                row.push((k, diag));
+                a.push_row(row.iter().copied());
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn push_row_sorts_columns_and_sums_duplicates() {
+        let mut a = CsrMatrix::new(5);
+        a.push_row([(3, 1.0), (0, 2.0), (3, 0.5), (1, 0.0), (0, -1.0)]);
+        a.push_row([]);
+        a.push_row([(4, 7.0)]);
+        assert_eq!(a.n_rows(), 3);
+        assert_eq!(a.row_offsets(), &[0, 3, 3, 4]);
+        assert_eq!(a.col_indices(), &[0, 1, 3, 4]);
+        // 2 − 1 and 1 + 0.5 are exact in binary, so equality is exact; the explicit zero is kept.
+        assert_eq!(a.values(), &[1.0, 0.0, 1.5, 7.0]);
+        // 0.1 + 0.2 + 0.3 ≠ 0.3 + 0.2 + 0.1 in binary; the row must not depend on the push order.
+        let mut forward = CsrMatrix::new(3);
+        forward.push_row([(2, 0.1), (2, 0.2), (2, 0.3)]);
+        let mut backward = CsrMatrix::new(3);
+        backward.push_row([(2, 0.3), (2, 0.2), (2, 0.1)]);
+        assert_ne!(0.1 + 0.2 + 0.3, 0.3 + 0.2 + 0.1);
+        assert_eq!(forward.values(), backward.values());
+    }
+
+    #[test]
+    fn refilling_with_a_smaller_matrix_keeps_capacity() {
+        let mut rng = SplitMix64(1);
+        let mut a = CsrMatrix::new(0);
+        let big = diagonally_dominant(500, 30, &mut rng);
+        a.clear(500);
+        for i in 0..big.n_rows() {
+            let (cols, vals) = big.row(i);
+            a.push_row(cols.iter().copied().zip(vals.iter().copied()));
+        }
+        let capacity = a.capacity();
+        let values_ptr = a.values().as_ptr();
+        let small = diagonally_dominant(300, 10, &mut rng);
+        a.clear(300);
+        for i in 0..small.n_rows() {
+            let (cols, vals) = small.row(i);
+            a.push_row(cols.iter().copied().zip(vals.iter().copied()));
+        }
+        assert_eq!(a.capacity(), capacity);
+        assert_eq!(a.values().as_ptr(), values_ptr);
+        assert_eq!(a, small);
+    }
+
+    #[test]
+    fn manufactured_solution_diagonally_dominant_every_kind() {
+        let n = 2000;
+        let mut rng = SplitMix64(2);
+        let a = diagonally_dominant(n, 20, &mut rng);
+        let x_true = random_vector(n, &mut rng);
+        let b = mul(&a, &x_true);
+        // ‖D b‖₂ with D = 1/|a_ii|: the diagonal is each row's largest entry by construction.
+        let db_norm = (0..n)
+            .map(|i| {
+                let (cols, vals) = a.row(i);
+                let a_ii = vals[cols.binary_search(&i).unwrap()];
+                (b[i] / a_ii).powi(2)
+            })
+            .sum::<f64>()
+            .sqrt();
+        let mut solver = LinearSolver::new();
+        let mut solutions = Vec::new();
+        for kind in ALL_KINDS {
+            let mut x = vec![0.0; n];
+            let info = solver.solve(&a, &b, &mut x, &params(kind)).unwrap();
+            assert!(info.scaled_rel_residual <= 1e-8, "{kind:?}: {info:?}");
+            // DA = Σ + F with Σ = diag(±1) and ‖F‖∞ ≤ 1/2, so ‖(DA)⁻¹‖∞ ≤ 2 and
+            // ‖x − x*‖∞ ≤ 2 ‖D r‖∞ ≤ 2 ‖D r‖₂. The 1e-12 ‖x*‖∞ term covers rounding in forming r
+            // (≈ 20 terms × ε × |x| ≈ 5e-15), which dominates for LU.
+            let bound = 2.0 * info.scaled_rel_residual * db_norm + 1e-12 * max_abs(&x_true);
+            let err = max_abs_diff(&x, &x_true);
+            assert!(err <= bound, "{kind:?}: error {err:e} > bound {bound:e} ({info:?})");
+            solutions.push(x);
+        }
+        // LU and BiCGSTAB agree within the sum of their bounds, each ≤ 2 rtol ‖Db‖₂ + rounding.
+        let agree = 4.0 * 1e-8 * db_norm + 2e-12 * max_abs(&x_true);
+        for x in &solutions[1..] {
+            assert!(max_abs_diff(x, &solutions[0]) <= agree);
+        }
+    }
+
+    /// Bound on ‖(DA)⁻¹‖∞ (D = 1/max_j |a_ij|) for every `convection_diffusion` matrix the tests use,
+    /// checked by `inverse_norm_of_the_convection_diffusion_matrices` (largest measured: 464, for β = (−15, 7)).
+    const CD_INVERSE_NORM: f64 = 1000.0;
+
+    /// ‖D b‖₂ with D = 1/max_j |a_ij|.
+    fn scaled_norm(a: &CsrMatrix, b: &[f64]) -> f64 {
+        let d: Vec<f64> = (0..a.n_rows()).map(|i| 1.0 / max_abs(a.row(i).1)).collect();
+        norm_scaled(&d, b)
+    }
+
+    /// Forward-error bound ‖x − x*‖∞ ≤ ‖(DA)⁻¹‖∞ ‖D r‖∞ ≤ ‖(DA)⁻¹‖∞ (ρ ‖D b‖₂ + ρ₀), ρ the scaled
+    /// relative residual. ρ₀ = 1e-13 max|x*| covers rounding in forming b = A x* and r (each ≤ 5 terms
+    /// of size ≤ max|x*| after scaling: 2 × 25 ε ≈ 1.1e-14, with a factor 9 to spare).
+    fn cd_error_bound(a: &CsrMatrix, b: &[f64], x_true: &[f64], scaled_rel_residual: f64) -> f64 {
+        CD_INVERSE_NORM * (scaled_rel_residual * scaled_norm(a, b) + 1e-13 * max_abs(x_true))
+    }
+
+    #[test]
+    fn manufactured_solution_convection_diffusion_mixed_rows_every_kind() {
+        let m = 45; // 2025 unknowns
+        let a = convection_diffusion(m, (20.0, -10.0));
+        let mut rng = SplitMix64(3);
+        let x_true = random_vector(m * m, &mut rng);
+        let b = mul(&a, &x_true);
+        let mut solver = LinearSolver::new();
+        let mut solutions = Vec::new();
+        for kind in ALL_KINDS {
+            let mut x = vec![0.0; m * m];
+            let info = solver.solve(&a, &b, &mut x, &params(kind)).unwrap();
+            assert!(info.scaled_rel_residual <= 1e-8, "{kind:?}: {info:?}");
+            let err = max_abs_diff(&x, &x_true);
+            let bound = cd_error_bound(&a, &b, &x_true, info.scaled_rel_residual);
+            assert!(err <= bound, "{kind:?}: error {err:e} > {bound:e} ({info:?})");
+            // The true residual recomputed here equals the reported one up to rounding in the sums
+            // (relative 1e-6 is loose: the sums carry ~1e-14 relative error of terms ~1e8 larger).
+            let r: Vec<f64> = mul(&a, &x).iter().zip(&b).map(|(ax, b)| b - ax).collect();
+            let rel = norm(&r) / norm(&b);
+            assert!((rel - info.rel_residual).abs() <= 1e-6 * rel + 1e-15, "{kind:?}");
+            println!("{kind:?}: error {err:.2e} (bound {bound:.2e}), {info:?}");
+            solutions.push(x);
+        }
+        // LU and BiCGSTAB agree within the sum of their two bounds, each at most the rtol bound.
+        let agree = 2.0 * cd_error_bound(&a, &b, &x_true, 1e-8);
+        for x in &solutions[1..] {
+            assert!(max_abs_diff(x, &solutions[0]) <= agree);
+        }
+    }
+
+    #[test]
+    fn row_scaling_off_still_solves() {
+        let a = convection_diffusion(30, (5.0, 5.0));
+        let mut rng = SplitMix64(4);
+        let x_true = random_vector(900, &mut rng);
+        let b = mul(&a, &x_true);
+        let mut solver = LinearSolver::new();
+        for kind in [SolverKind::SparseLu, ILU0, JACOBI] {
+            let mut x = vec![0.0; 900];
+            let p = SolverParams { kind, row_scaling: false, ..SolverParams::default() };
+            let info = solver.solve(&a, &b, &mut x, &p).unwrap();
+            assert_eq!(info.rel_residual, info.scaled_rel_residual);
+            // Unscaled, ‖r‖₂ ≤ rtol ‖b‖₂; with D the row-max scaling (every d_i ≤ 1 here),
+            // ‖x − x*‖∞ ≤ ‖(DA)⁻¹‖∞ ‖D r‖∞ ≤ ‖(DA)⁻¹‖∞ ‖r‖₂, plus rounding as in `cd_error_bound`. The
+            // bound is weak (‖b‖₂ is dominated by rows ~ 1/h²), which is why scaling is on by default.
+            let bound = CD_INVERSE_NORM * (info.rel_residual * norm(&b) + 1e-13 * max_abs(&x_true));
+            let err = max_abs_diff(&x, &x_true);
+            assert!(err <= bound, "{kind:?}: {err:e} > {bound:e} {info:?}");
+            println!("{kind:?} without row scaling: error {err:.2e} (bound {bound:.2e}), {info:?}");
+        }
+    }
+
+    /// Measures ‖(DA)⁻¹‖∞ by solving for every column of the inverse: the constant behind the
+    /// convection-diffusion tolerances. About 20 s, so ignored by default.
+    #[test]
+    #[ignore]
+    fn inverse_norm_of_the_convection_diffusion_matrices() {
+        let cases =
+            [(45, (20.0, -10.0)), (30, (5.0, 5.0)), (30, (10.0, 3.0)), (30, (10.0, 0.0)), (30, (-15.0, 7.0))];
+        for (m, beta) in cases.into_iter().chain([(30, (0.0, 20.0)), (31, (10.0, 0.0))]) {
+            let a = convection_diffusion(m, beta);
+            let n = a.n_rows();
+            let mut row_sums = vec![0.0; n];
+            let mut solver = LinearSolver::new();
+            let (mut b, mut x) = (vec![0.0; n], vec![0.0; n]);
+            for k in 0..n {
+                // (DA)⁻¹ e_k = A⁻¹ D⁻¹ e_k: solve A x = e_k max_j |a_kj|.
+                b.fill(0.0);
+                b[k] = max_abs(a.row(k).1);
+                x.fill(0.0);
+                solver.solve(&a, &b, &mut x, &SolverParams::default()).unwrap();
+                row_sums.iter_mut().zip(&x).for_each(|(s, x_i)| *s += x_i.abs());
+            }
+            let inverse_norm = max_abs(&row_sums);
+            println!("m = {m}, beta = {beta:?}: ‖(DA)⁻¹‖∞ = {inverse_norm:.1}");
+            assert!(inverse_norm <= CD_INVERSE_NORM);
+        }
+    }
+
+    #[test]
+    fn ilu0_is_exact_for_triangular_and_tridiagonal_matrices() {
+        let n = 300;
+        let mut rng = SplitMix64(5);
+        let mut lower = CsrMatrix::new(n);
+        let mut upper = CsrMatrix::new(n);
+        let mut tridiagonal = CsrMatrix::new(n);
+        for i in 0..n {
+            let mut entries: Vec<(usize, f64)> = Vec::new();
+            for _ in 0..5 {
+                if i > 0 {
+                    entries.push((rng.below(i), rng.range(-1.0, 1.0)));
+                }
+            }
+            let sum: f64 = entries.iter().map(|e| e.1.abs()).sum();
+            entries.push((i, 1.0 + sum));
+            lower.push_row(entries.iter().copied());
+            let mut entries: Vec<(usize, f64)> = Vec::new();
+            for _ in 0..5 {
+                if i + 1 < n {
+                    entries.push((i + 1 + rng.below(n - i - 1), rng.range(-1.0, 1.0)));
+                }
+            }
+            let sum: f64 = entries.iter().map(|e| e.1.abs()).sum();
+            entries.push((i, -(1.0 + sum)));
+            upper.push_row(entries.iter().copied());
+            let mut entries = vec![(i, rng.range(3.0, 4.0))];
+            if i > 0 {
+                entries.push((i - 1, rng.range(-1.0, 1.0)));
+            }
+            if i + 1 < n {
+                entries.push((i + 1, rng.range(-1.0, 1.0)));
+            }
+            tridiagonal.push_row(entries);
+        }
+        let mut solver = LinearSolver::new();
+        for (name, a) in [("lower", &lower), ("upper", &upper), ("tridiagonal", &tridiagonal)] {
+            let x_true = random_vector(n, &mut rng);
+            let b = mul(a, &x_true);
+            let mut x = vec![0.0; n];
+            let info = solver.solve(a, &b, &mut x, &params(ILU0)).unwrap();
+            assert_eq!(info.iterations, 1, "{name}: {info:?}");
+            // M = A, so one step is a direct triangular solve. Each row has |a_ii| ≥ 1 + Σ_j≠i |a_ij| with
+            // Σ ≤ 5, so ‖(DA)⁻¹‖∞ ≤ 1 + 5 = 6 and the error is ≲ 6 × (≤ 6 terms) × ε ≈ 1e-14.
+            assert!(max_abs_diff(&x, &x_true) <= 1e-12, "{name}");
+        }
+    }
+
+    #[test]
+    fn warm_start_from_the_solution_takes_at_most_one_iteration() {
+        let a = convection_diffusion(30, (10.0, 3.0));
+        let mut rng = SplitMix64(6);
+        let x_true = random_vector(900, &mut rng);
+        let b = mul(&a, &x_true);
+        let mut solver = LinearSolver::new();
+        for kind in ALL_KINDS {
+            let mut x = x_true.clone();
+            let info = solver.solve(&a, &b, &mut x, &params(kind)).unwrap();
+            // The residual of x* is rounding (~1e-16 relative), far below rtol: 0 expected.
+            assert!(info.iterations <= 1, "{kind:?}: {info:?}");
+            let mut x = vec![0.0; 900];
+            solver.solve(&a, &b, &mut x, &params(kind)).unwrap();
+            // Restarting from a converged x recomputes the same residual with the same formula.
+            let again = solver.solve(&a, &b, &mut x, &params(kind)).unwrap();
+            assert_eq!(again.iterations, 0, "{kind:?}: {again:?}");
+        }
+    }
+
+    #[test]
+    fn zero_right_hand_side_gives_zero_at_once() {
+        let a = convection_diffusion(10, (1.0, 1.0));
+        let mut solver = LinearSolver::new();
+        for kind in ALL_KINDS {
+            let mut x = vec![3.0; 100];
+            let info = solver.solve(&a, &[0.0; 100], &mut x, &params(kind)).unwrap();
+            assert_eq!(info.iterations, 0);
+            assert!(x.iter().all(|&v| v == 0.0));
+        }
+    }
+
+    #[test]
+    fn zero_row_is_reported_singular_not_nan() {
+        let mut rng = SplitMix64(7);
+        let good = diagonally_dominant(200, 8, &mut rng);
+        for explicit_zeros in [false, true] {
+            let mut a = CsrMatrix::new(200);
+            for i in 0..200 {
+                let (cols, vals) = good.row(i);
+                if i == 17 {
+                    let zeros = if explicit_zeros { vec![(3, 0.0), (17, 0.0)] } else { vec![] };
+                    a.push_row(zeros);
+                } else {
+                    a.push_row(cols.iter().copied().zip(vals.iter().copied()));
+                }
+            }
+            let b = random_vector(200, &mut rng);
+            for kind in ALL_KINDS {
+                let mut solver = LinearSolver::new();
+                let mut x = vec![0.0; 200];
+                let err = solver.solve(&a, &b, &mut x, &params(kind)).unwrap_err();
+                assert_eq!(err, SolveError::Singular { index: 17, what: "zero row" });
+                assert!(x.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+
+    #[test]
+    fn singular_matrices_without_a_zero_row_give_errors_not_nan() {
+        let mut rng = SplitMix64(8);
+        let good = diagonally_dominant(200, 8, &mut rng);
+        // Zero column 5 (structurally singular), and rows 9 and 10 equal (numerically singular) with an
+        // inconsistent right-hand side.
+        let mut zero_col = CsrMatrix::new(200);
+        let mut repeated = CsrMatrix::new(200);
+        for i in 0..200 {
+            let (cols, vals) = good.row(i);
+            let entries = cols.iter().copied().zip(vals.iter().copied());
+            zero_col.push_row(entries.clone().filter(|&(j, _)| j != 5));
+            if i == 9 || i == 10 {
+                // Rows 9 and 10 both [.. a_99 at 9 and at 10 ..], so both diagonals are non-zero.
+                let (cols, vals) = good.row(9);
+                let a_99 = vals[cols.binary_search(&9).unwrap()];
+                let entries = cols.iter().copied().zip(vals.iter().copied()).filter(|&(j, _)| j != 10);
+                repeated.push_row(entries.chain([(10, a_99)]));
+            } else {
+                repeated.push_row(cols.iter().copied().zip(vals.iter().copied()));
+            }
+        }
+        let mut b = random_vector(200, &mut rng);
+        b[10] = b[9] + 1.0;
+        for (name, a) in [("zero column", &zero_col), ("repeated row", &repeated)] {
+            for kind in ALL_KINDS {
+                let mut solver = LinearSolver::new();
+                let mut x = vec![0.0; 200];
+                let p = SolverParams { kind, max_iters: 300, ..SolverParams::default() };
+                let result = solver.solve(a, &b, &mut x, &p);
+                println!("{name}, {kind:?}: {result:?}");
+                assert!(result.is_err(), "{name}, {kind:?}: {result:?}");
+                assert!(x.iter().all(|v| v.is_finite()), "{name}, {kind:?}");
+                if kind == SolverKind::SparseLu && name == "zero column" {
+                    assert!(matches!(result, Err(SolveError::Singular { .. })));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn unreachable_tolerance_reports_no_convergence_with_the_residual() {
+        let mut rng = SplitMix64(9);
+        let a = diagonally_dominant(500, 10, &mut rng);
+        let b = random_vector(500, &mut rng);
+        let mut solver = LinearSolver::new();
+        // LU stops at its cap of 3 solves (one plus two refinement steps) whatever max_iters is.
+        let cases = [(SolverKind::SparseLu, 1000, 3), (ILU0, 2, 2), (JACOBI, 2, 2), (PLAIN, 2, 2)];
+        for (kind, max_iters, expected_iterations) in cases {
+            let mut x = vec![0.0; 500];
+            // 1e-300 is below rounding for any x, so the solver must run out of iterations.
+            let p = SolverParams { kind, rtol: 1e-300, max_iters, ..SolverParams::default() };
+            match solver.solve(&a, &b, &mut x, &p) {
+                Err(SolveError::NoConvergence { iterations, rel_residual, scaled_rel_residual }) => {
+                    assert_eq!(iterations, expected_iterations, "{kind:?}");
+                    assert!(rel_residual > 0.0 && scaled_rel_residual > 0.0);
+                    // The reported residual is that of the returned x, up to rounding in the sums.
+                    let r: Vec<f64> = mul(&a, &x).iter().zip(&b).map(|(ax, b)| b - ax).collect();
+                    let rel = norm(&r) / norm(&b);
+                    assert!(
+                        (rel - rel_residual).abs() <= 1e-6 * rel,
+                        "{kind:?}: {rel:e} vs {rel_residual:e}"
+                    );
+                }
+                other => panic!("{kind:?}: expected no convergence, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn non_finite_input_is_reported() {
+        let a = convection_diffusion(10, (1.0, 1.0));
+        let mut b = vec![1.0; 100];
+        b[42] = f64::NAN;
+        let mut x = vec![0.0; 100];
+        let err = LinearSolver::new().solve(&a, &b, &mut x, &SolverParams::default()).unwrap_err();
+        assert_eq!(err, SolveError::NotFinite { what: "right-hand side", index: 42 });
+    }
+
+    #[test]
+    fn symbolic_factorisation_is_reused_while_the_pattern_repeats() {
+        let m = 30;
+        let mut rng = SplitMix64(10);
+        let x_true = random_vector(m * m, &mut rng);
+        let mut solver = LinearSolver::new();
+        let lu = params(SolverKind::SparseLu);
+        let mut a = convection_diffusion(m, (10.0, 0.0));
+        for (step, beta) in [(10.0, 0.0), (-15.0, 7.0), (0.0, 20.0)].into_iter().enumerate() {
+            // Re-fill the same matrix object, as a time loop does; only the values change.
+            let fresh = convection_diffusion(m, beta);
+            a.clear(m * m);
+            for i in 0..fresh.n_rows() {
+                let (cols, vals) = fresh.row(i);
+                a.push_row(cols.iter().copied().zip(vals.iter().copied()));
+            }
+            let b = mul(&a, &x_true);
+            let mut x = vec![0.0; m * m];
+            let info = solver.solve(&a, &b, &mut x, &lu).unwrap();
+            let bound = cd_error_bound(&a, &b, &x_true, info.scaled_rel_residual);
+            assert!(max_abs_diff(&x, &x_true) <= bound, "step {step}");
+            assert_eq!(solver.symbolic_factorisations(), 1, "step {step}");
+        }
+        // A new pattern (one more grid line) needs a new symbolic factorisation.
+        let a = convection_diffusion(m + 1, (10.0, 0.0));
+        let x_true = random_vector(a.n_rows(), &mut rng);
+        let b = mul(&a, &x_true);
+        let mut x = vec![0.0; a.n_rows()];
+        let info = solver.solve(&a, &b, &mut x, &lu).unwrap();
+        assert!(max_abs_diff(&x, &x_true) <= cd_error_bound(&a, &b, &x_true, info.scaled_rel_residual));
+        assert_eq!(solver.symbolic_factorisations(), 2);
+    }
+
+    #[test]
+    fn bicgstab_allocates_nothing_after_the_first_call() {
+        let mut rng = SplitMix64(11);
+        let a = diagonally_dominant(1000, 20, &mut rng);
+        let smaller = diagonally_dominant(800, 10, &mut rng);
+        let b = random_vector(1000, &mut rng);
+        let mut solver = LinearSolver::new();
+        for kind in [ILU0, JACOBI, PLAIN] {
+            let mut x = vec![0.0; 1000];
+            solver.solve(&a, &b, &mut x, &params(kind)).unwrap();
+            x.fill(0.0);
+            let mut x_small = vec![0.0; 800];
+            let before = allocation_counter::allocations();
+            let info = solver.solve(&a, &b, &mut x, &params(kind)).unwrap();
+            let before_small = allocation_counter::allocations();
+            solver.solve(&smaller, &b[..800], &mut x_small, &params(kind)).unwrap();
+            let after = allocation_counter::allocations();
+            assert!(info.iterations > 0);
+            assert_eq!(before_small - before, 0, "{kind:?}");
+            assert_eq!(after - before_small, 0, "{kind:?} on a smaller matrix");
+        }
+    }
+
+    #[test]
+    fn linear_solver_is_send() {
+        fn assert_send<T: Send>(_: &T) {}
+        let solver = LinearSolver::new();
+        assert_send(&solver);
+        assert_eq!(solver.symbolic_factorisations(), 0);
+    }
+
+    /// `cargo test --release -- --ignored --nocapture timing`: each kind at n = 10,000, ~38 nonzeros per
+    /// row, SPH-like rows of three scales. Printed, not asserted.
+    #[test]
+    #[ignore]
+    fn timing_at_ten_thousand_unknowns() {
+        let (nx, ny) = (100, 100);
+        let mut rng = SplitMix64(12);
+        // Three "time steps": same positions with new volumes (same pattern), then new positions.
+        let steps = [
+            ("step 1, from zero", sph_like(nx, ny, 100, &mut rng)),
+            ("step 2, same pattern, warm", sph_like(nx, ny, 100, &mut rng)),
+            ("step 3, new pattern, warm", sph_like(nx, ny, 101, &mut rng)),
+        ];
+        let n = steps[0].1.n_rows();
+        let nnz = steps[0].1.nnz();
+        println!("n = {n}, nnz = {nnz} ({:.1} per row)", nnz as f64 / n as f64);
+        // The exact solution drifts by 1% per step, so a warm start is close but not exact.
+        let mut x_true = vec![random_vector(n, &mut rng)];
+        for _ in 1..steps.len() {
+            let last = x_true.last().unwrap();
+            let next = last.iter().map(|v| v + 0.01 * rng.range(-1.0, 1.0)).collect();
+            x_true.push(next);
+        }
+        let ms = |start: Instant| start.elapsed().as_secs_f64() * 1e3;
+        for kind in ALL_KINDS {
+            let mut solver = LinearSolver::new();
+            let p = SolverParams { kind, max_iters: 5000, ..SolverParams::default() };
+            let mut x = vec![0.0; n];
+            for ((label, a), x_true) in steps.iter().zip(&x_true) {
+                let b = mul(a, x_true);
+                let start = Instant::now();
+                let result = solver.solve(a, &b, &mut x, &p);
+                let t = ms(start);
+                let err = max_abs_diff(&x, x_true);
+                match result {
+                    Ok(info) => println!(
+                        "{kind:?} {label}: {t:.1} ms, {} iterations, rel residual {:.1e}, max error {err:.1e}",
+                        info.iterations, info.rel_residual
+                    ),
+                    Err(e) => println!("{kind:?} {label}: {t:.1} ms, {e}"),
+                }
+            }
+        }
+        // Phases, on the last matrix.
+        let a = &steps[2].1;
+        let mut shuffled = Vec::new();
+        let mut refill = CsrMatrix::with_capacity(n, n, a.nnz());
+        let start = Instant::now();
+        for i in 0..n {
+            let (cols, vals) = a.row(i);
+            shuffled.clear();
+            shuffled.extend(cols.iter().copied().zip(vals.iter().copied()));
+            for k in (1..shuffled.len()).rev() {
+                shuffled.swap(k, rng.below(k + 1));
+            }
+            refill.push_row(shuffled.iter().copied());
+        }
+        println!("assembly of {n} rows pushed in random order (shuffle included): {:.1} ms", ms(start));
+        assert_eq!(&refill, a);
+        let mut solver = LinearSolver::new();
+        solver.scaling.fill(a, true).unwrap();
+        let start = Instant::now();
+        solver.factor_lu(a).unwrap();
+        let first = ms(start);
+        let start = Instant::now();
+        solver.factor_lu(a).unwrap();
+        let numeric = ms(start);
+        println!("sparse lu: symbolic + numeric {first:.1} ms, numeric alone {numeric:.1} ms");
+        let start = Instant::now();
+        solver.factors.factor(a, &solver.scaling.values, Preconditioner::Ilu0).unwrap();
+        println!("ilu(0) factorisation: {:.1} ms", ms(start));
+        solver.krylov.resize(n);
+        let start = Instant::now();
+        for _ in 0..10 {
+            solver.factors.apply(a, Preconditioner::Ilu0, &solver.krylov.r, &mut solver.krylov.p_hat);
+            scaled_mul_vec(a, &solver.scaling.values, &solver.krylov.p_hat, &mut solver.krylov.v);
+        }
+        println!("ilu(0) apply + matrix-vector product: {:.2} ms", ms(start) / 10.0);
+    }
+
+    /// isphr: the pressure system changes size every step; LU must survive a shrinking system.
+    #[test]
+    fn sparse_lu_survives_a_system_that_shrinks() {
+        let mut solver = LinearSolver::new();
+        let params = SolverParams::default();
+        for n in [40usize, 37, 41, 12] {
+            let mut a = CsrMatrix::new(n);
+            for i in 0..n {
+                let mut row = vec![(i, 4.0)];
+                if i > 0 {
+                    row.push((i - 1, -1.0));
+                }
+                if i + 1 < n {
+                    row.push((i + 1, -1.5));
+                }
+                a.push_row(row);
+            }
+            let b = vec![1.0; n];
+            let mut x = vec![0.0; n];
+            let info = solver.solve(&a, &b, &mut x, &params).unwrap();
+            assert!(info.rel_residual < 1e-12, "n = {n}: {info:?}");
+        }
+    }
+}

@@ -1,0 +1,865 @@
+//! The projection (incompressible SPH) step shared by ISPH, CISPH1, CISPH2 and, later, ISPH_R
+//! (docs/method.md §4, §5, §8, §9, §10, §15).
+//!
+//! One step of Δt: (1) prediction u* = u^n + Δt(g_eff + ν∇²u^n) for every particle (wall and dummy
+//! particles start from the wall velocity U and keep their position), r* = r^n + Δt u* for fluid;
+//! (2) neighbour lists and ρ* = Σ m W at r*; (3) free-surface identification at r* (§9); (4) the pressure
+//! equation (19) with inner rows from an [`InnerRows`] builder (ISPH 20a, CISPH1/2 20b), wall Neumann rows
+//! (26) with Ma's gradient, free-surface particles eliminated (p = 0), solved by sparse LU or BiCGSTAB;
+//! dummy pressures by extrapolation (§8.3); (5) correction u^{n+1} = u* − Δt ∇p/ρ0 with the chosen
+//! gradient form, r^{n+1} = r^n + Δt(u^n + u^{n+1})/2; (6) the velocity wall condition (§8.4).
+//!
+//! The viscous term of the prediction uses the neighbour lists of the previous step (built at r*^{n−1})
+//! with the distances at r^n: a pair that entered the support since is missed, an O(Δt) error in a term
+//! that is ν = 1e-6 m²/s small in every water case; it saves one neighbour search per step.
+//! Every particle loop gathers per particle (rayon when the system has threads), so results do not depend
+//! on the thread count; buffers are sized in `prepare` and reused. Imports core only.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{Method, StepInfo};
+use crate::core::boundary::{
+    clamp_at_wall, extrapolate_dummy_pressure, nearest_wall_of_dummies, wall_is_wet, wall_neumann_row,
+};
+use crate::core::free_surface::{detect_free_surface, FsCounts, FsHistory, FsInput, FsMode, FsParams};
+use crate::core::laplacian::{Cisph1Gradient, CorrectedOptions, Laplacian, Normaliser, SphOperator};
+use crate::core::linear_solver::{
+    CsrMatrix, LinearSolver, Preconditioner, SolveInfo, SolverKind, SolverParams,
+};
+use crate::core::operators::MaGradient;
+use crate::core::particles::Kind;
+use crate::core::system::{StepError, System};
+
+/// Form of the pressure equation (19) (§15 Q1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MixedForm {
+    /// ∇²p = ρ0∇·u*/Δt + α(ρ0 − ρ*)/Δt² [default].
+    Additive,
+    /// The divergence term weighted by (1 − α).
+    Blended,
+}
+
+/// Reference density of the α term (§15 Q13).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlphaRef {
+    /// α(ρ0 − ρ*) literally [default].
+    Rho0,
+    /// α(ρ_i(0) − ρ*_i) with ρ_i(0) each particle's summation density at t = 0.
+    InitialSum,
+    /// α(ρ0 − ρ*), but α = 0 for a particle that is, or has a neighbour that is, a free-surface particle.
+    OffNearFs,
+}
+
+/// Pressure gradient of the correction step (§4 step 5, §15 Q4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PressureGradient {
+    /// (4a): Σ_j m_j (p_i + p_j)/ρ0² ∇_iW_ij over all kinds [default].
+    SphSymmetric,
+    /// (1/ρ0) Σ_j V_j (p_j − p_i) ∇_iW_ij over all kinds.
+    SphDifference,
+    /// Ma's gradient (§7) over fluid and wall particles.
+    Ma2007,
+}
+
+/// Free-surface mode (§9, `fs.mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FsModeParam {
+    /// Zheng, Duan & Ma (2012) tests (a)–(e) on the candidates [default].
+    Zheng2012,
+    /// ρ*/ρ0 ≤ threshold only (the Fig. 5 baseline).
+    DensityOnly,
+    /// The initial surface, never re-detected.
+    Static,
+}
+
+/// Normaliser of (20b) (§5.2, `cisph.normaliser`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NormaliserParam {
+    /// τ_i [default].
+    Tau,
+    /// tr Γ_i.
+    Trace,
+}
+
+/// Kernel gradient inside CISPH1 (§5.2, `cisph1.gradient`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Cisph1GradientParam {
+    /// Σ V_j (p_j − p_i)∇W [default].
+    Difference,
+    /// Σ V_j p_j ∇W.
+    Plain,
+}
+
+/// Linear solver (§10, §15 Q16).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverChoice {
+    /// Sparse LU up to `lu_max_unknowns` unknowns, BiCGSTAB + ILU(0) above [default; §10].
+    Auto,
+    /// faer sparse LU.
+    SparseLu,
+    /// BiCGSTAB with ILU(0).
+    BicgstabIlu0,
+    /// BiCGSTAB with Jacobi.
+    BicgstabJacobi,
+    /// BiCGSTAB without preconditioner.
+    Bicgstab,
+}
+
+/// Projection-method parameters; defaults are docs/method.md §11.1.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProjectionParams {
+    /// Mixing coefficient α of (19), 0.1 [P].
+    pub alpha: f64,
+    /// Additive (default) or blended form of (19) [?, §15 Q1].
+    pub mixed_form: MixedForm,
+    /// Reference density of the α term: rho0 (default), initial_sum, off_near_fs [C, §15 Q13].
+    pub alpha_ref: AlphaRef,
+    /// Correction gradient: sph_symmetric (default), sph_difference, ma2007 [C, §15 Q4].
+    pub pressure_gradient: PressureGradient,
+    /// CISPH normaliser: tau (default) or trace [C, §15 Q6]; unused by ISPH.
+    pub normaliser: NormaliserParam,
+    /// CISPH1 kernel gradient: difference (default) or plain [C, §15 Q6]; used by CISPH1 only.
+    pub cisph1_gradient: Cisph1GradientParam,
+    /// Free-surface mode: zheng2012 (default), density_only, static [P/C, §9, §15 Q15].
+    pub fs_mode: FsModeParam,
+    /// Density-ratio threshold of the free-surface tests, 0.90 [P].
+    pub fs_rho_threshold: f64,
+    /// Steps of flag history that make candidates, 2 [P].
+    pub fs_candidate_history_steps: usize,
+    /// Linear solver [C]: auto (LU for ≤ `lu_max_unknowns`, else BiCGSTAB + ILU(0)).
+    pub solver: SolverChoice,
+    /// Largest system solved by LU under `auto` (§10: N ≲ 1e4) [C].
+    pub lu_max_unknowns: usize,
+    /// Relative (row-scaled) residual tolerance, 1e-8 [C].
+    pub rtol: f64,
+    /// Most BiCGSTAB iterations per solve [C].
+    pub max_iters: u32,
+    /// Row scaling of the system (every row's largest |a_ij| = 1) [C, §10].
+    pub row_scaling: bool,
+    /// η²/h² = 0.01 [P].
+    pub eta2_over_h2: f64,
+    /// Support of Ma's gradient weight over h (wall rows, ma2007 gradient), 2.0 [C].
+    pub wall_grad_re_over_h: f64,
+    /// Apply the velocity wall condition (§8.4) [C].
+    pub velocity_wall_condition: bool,
+}
+
+impl Default for ProjectionParams {
+    fn default() -> Self {
+        Self {
+            alpha: 0.1,
+            mixed_form: MixedForm::Additive,
+            alpha_ref: AlphaRef::Rho0,
+            pressure_gradient: PressureGradient::SphSymmetric,
+            normaliser: NormaliserParam::Tau,
+            cisph1_gradient: Cisph1GradientParam::Difference,
+            fs_mode: FsModeParam::Zheng2012,
+            fs_rho_threshold: 0.90,
+            fs_candidate_history_steps: 2,
+            solver: SolverChoice::Auto,
+            lu_max_unknowns: 10_000,
+            rtol: 1e-8,
+            max_iters: 1000,
+            row_scaling: true,
+            eta2_over_h2: 0.01,
+            wall_grad_re_over_h: 2.0,
+            velocity_wall_condition: true,
+        }
+    }
+}
+
+impl ProjectionParams {
+    fn fs_params(&self) -> FsParams {
+        FsParams {
+            mode: match self.fs_mode {
+                FsModeParam::Zheng2012 => FsMode::Zheng2012,
+                FsModeParam::DensityOnly => FsMode::DensityOnly,
+                FsModeParam::Static => FsMode::Static,
+            },
+            rho_threshold: self.fs_rho_threshold,
+            candidate_history_steps: self.fs_candidate_history_steps,
+            ..FsParams::default()
+        }
+    }
+
+    fn corrected_options(&self) -> CorrectedOptions {
+        CorrectedOptions {
+            normaliser: match self.normaliser {
+                NormaliserParam::Tau => Normaliser::Tau,
+                NormaliserParam::Trace => Normaliser::Trace,
+            },
+            cisph1_gradient: match self.cisph1_gradient {
+                Cisph1GradientParam::Difference => Cisph1Gradient::Difference,
+                Cisph1GradientParam::Plain => Cisph1Gradient::Plain,
+            },
+        }
+    }
+
+    fn solver_kind(&self, unknowns: usize) -> SolverKind {
+        let ilu = SolverKind::Bicgstab { preconditioner: Preconditioner::Ilu0 };
+        match self.solver {
+            SolverChoice::Auto if unknowns <= self.lu_max_unknowns => SolverKind::SparseLu,
+            SolverChoice::Auto => ilu,
+            SolverChoice::SparseLu => SolverKind::SparseLu,
+            SolverChoice::BicgstabIlu0 => ilu,
+            SolverChoice::BicgstabJacobi => SolverKind::Bicgstab { preconditioner: Preconditioner::Jacobi },
+            SolverChoice::Bicgstab => SolverKind::Bicgstab { preconditioner: Preconditioner::None },
+        }
+    }
+}
+
+/// What the rows of inner (non-free-surface fluid) particles read, at r*.
+pub struct PpeContext<'a> {
+    /// SPH operator over fluid and wall particles (dummies excluded, §5), V = m/ρ0.
+    pub op: SphOperator<'a>,
+    /// Predicted velocities u* (m/s).
+    pub u_star: &'a [[f64; 2]],
+    /// Intermediate densities ρ* (kg/m³).
+    pub rho_star: &'a [f64],
+    /// (∇·u*)_i by (4b) with ρ → ρ0 over all kinds (1/s).
+    pub div: &'a [f64],
+    /// α per particle (α, or 0 near the surface under `off_near_fs`).
+    pub alpha: &'a [f64],
+    /// Reference density of the α term per particle (kg/m³).
+    pub rho_ref: &'a [f64],
+    /// Weight β_u of the divergence term: 1 (additive) or 1 − α (blended).
+    pub beta_u: f64,
+    /// ρ0 (kg/m³).
+    pub rho0: f64,
+    /// Δt (s).
+    pub dt: f64,
+}
+
+/// The seam where a method supplies its inner rows of the pressure system (§10): ISPH and CISPH use
+/// [`SphRows`]; ISPH_R plugs in its Rankine-source rows (§6.4) here.
+pub trait InnerRows: Send + Sync {
+    /// Push the row of inner particle `i` into `out` as (particle, coefficient), diagonal first, any
+    /// particle that carries a pressure (fluid, free surface, wall) as a column; return the right-hand side.
+    /// Columns of free-surface particles are dropped by the caller (p = 0).
+    fn row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64;
+}
+
+/// Rows of the SPH Laplacians (§5.1, §5.2) with B_i = β_u ρ0 (∇·u*)_i/Δt + α_i(ρ_ref,i − ρ*_i)/Δt².
+#[derive(Debug, Clone, Copy)]
+pub struct SphRows {
+    /// Which Laplacian.
+    pub laplacian: Laplacian,
+    /// Its options.
+    pub options: CorrectedOptions,
+}
+
+impl InnerRows for SphRows {
+    fn row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
+        ctx.op.laplacian_row(self.laplacian, self.options, i, out);
+        ctx.beta_u * ctx.rho0 * ctx.div[i] / ctx.dt
+            + ctx.alpha[i] * (ctx.rho_ref[i] - ctx.rho_star[i]) / (ctx.dt * ctx.dt)
+    }
+}
+
+/// Rows of one block of unknowns, assembled in parallel and copied into the CSR matrix in order.
+#[derive(Debug, Default)]
+struct RowChunk {
+    /// (unknown column, coefficient) of every row of the chunk, rows one after the other.
+    entries: Vec<(usize, f64)>,
+    /// Entries per row.
+    lengths: Vec<u32>,
+    /// Right-hand sides.
+    rhs: Vec<f64>,
+    /// Particle-indexed scratch row.
+    scratch: Vec<(u32, f64)>,
+}
+
+/// Unknowns per assembly chunk.
+const CHUNK_ROWS: usize = 256;
+
+/// What the last pressure solve looked like, for tests and diagnostics.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PressureSolveStats {
+    /// Unknowns of the system (inner fluid + wet wall particles).
+    pub unknowns: usize,
+    /// Stored entries.
+    pub nnz: usize,
+    /// Free-surface detection counts.
+    pub fs: FsCounts,
+    /// The solver's report.
+    pub solve: Option<SolveInfo>,
+}
+
+/// A projection method (ISPH, CISPH1, CISPH2) with its workspace.
+pub struct Projection {
+    name: &'static str,
+    params: ProjectionParams,
+    rows: Box<dyn InnerRows>,
+    pos_n: Vec<[f64; 2]>,
+    vel_n: Vec<[f64; 2]>,
+    u_star: Vec<[f64; 2]>,
+    visc: Vec<[f64; 2]>,
+    div: Vec<f64>,
+    alpha_i: Vec<f64>,
+    rho_ref: Vec<f64>,
+    rho_ratio: Vec<f64>,
+    vol: Vec<f64>,
+    include: Vec<bool>,
+    ma_include: Vec<bool>,
+    fs_cur: Vec<bool>,
+    fs_hist: FsHistory,
+    col_of: Vec<u32>,
+    unknowns: Vec<u32>,
+    chunks: Vec<RowChunk>,
+    matrix: CsrMatrix,
+    rhs: Vec<f64>,
+    x: Vec<f64>,
+    solver: LinearSolver,
+    nearest_wall: Vec<u32>,
+    grad: Vec<[f64; 2]>,
+    stats: PressureSolveStats,
+}
+
+impl Projection {
+    /// A projection method named `name` with the inner-row builder `rows`.
+    pub fn with_rows(name: &'static str, params: ProjectionParams, rows: Box<dyn InnerRows>) -> Self {
+        Self {
+            name,
+            params,
+            rows,
+            pos_n: Vec::new(),
+            vel_n: Vec::new(),
+            u_star: Vec::new(),
+            visc: Vec::new(),
+            div: Vec::new(),
+            alpha_i: Vec::new(),
+            rho_ref: Vec::new(),
+            rho_ratio: Vec::new(),
+            vol: Vec::new(),
+            include: Vec::new(),
+            ma_include: Vec::new(),
+            fs_cur: Vec::new(),
+            fs_hist: FsHistory::default(),
+            col_of: Vec::new(),
+            unknowns: Vec::new(),
+            chunks: Vec::new(),
+            matrix: CsrMatrix::new(0),
+            rhs: Vec::new(),
+            x: Vec::new(),
+            solver: LinearSolver::new(),
+            nearest_wall: Vec::new(),
+            grad: Vec::new(),
+            stats: PressureSolveStats::default(),
+        }
+    }
+
+    /// ISPH: Laplacian (20a).
+    pub fn isph(params: ProjectionParams) -> Self {
+        let options = params.corrected_options();
+        Self::with_rows("isph", params, Box::new(SphRows { laplacian: Laplacian::Isph, options }))
+    }
+
+    /// CISPH1: (20b) with the kernel gradient (20c).
+    pub fn cisph1(params: ProjectionParams) -> Self {
+        let options = params.corrected_options();
+        Self::with_rows("cisph1", params, Box::new(SphRows { laplacian: Laplacian::Cisph1, options }))
+    }
+
+    /// CISPH2: (20b) with the corrected gradient (20d).
+    pub fn cisph2(params: ProjectionParams) -> Self {
+        let options = params.corrected_options();
+        Self::with_rows("cisph2", params, Box::new(SphRows { laplacian: Laplacian::Cisph2, options }))
+    }
+
+    /// Its parameters.
+    pub fn params(&self) -> &ProjectionParams {
+        &self.params
+    }
+
+    /// Statistics of the last pressure solve.
+    pub fn last_solve(&self) -> PressureSolveStats {
+        self.stats
+    }
+
+    /// Kernel sum ρ_i = Σ_j m_j W_ij + m_i W(0) over all kinds at the current positions, into `out`.
+    fn summation_density(sys: &System, out: &mut [f64]) {
+        let p = &sys.particles;
+        let k = sys.kernel;
+        let one = |i: usize| -> f64 {
+            let xi = p.pos[i];
+            let mut r = p.mass[i] * k.w(0.0);
+            for &j in sys.nbrs.of(i) {
+                let j = j as usize;
+                let (dx, dy) = (xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]);
+                r += p.mass[j] * k.w((dx * dx + dy * dy).sqrt());
+            }
+            r
+        };
+        if sys.threads > 1 {
+            out.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, o)| *o = one(i));
+        } else {
+            out.iter_mut().enumerate().for_each(|(i, o)| *o = one(i));
+        }
+    }
+
+    /// Initial free surface (§9, [C]): a fluid particle is on the surface when one of the four lattice
+    /// neighbour places r ± s e_x, r ± s e_y holds no particle of any kind within 0.6 s. On the initial
+    /// lattices this is the top row and, for the dam break, the face column; the wall rows s/2 away
+    /// (on_wall) or s away (lattice) fill the places towards the walls.
+    fn initial_surface(sys: &System, out: &mut [bool]) {
+        let p = &sys.particles;
+        let s = sys.s;
+        let tol2 = (0.6 * s) * (0.6 * s);
+        for i in 0..p.len() {
+            out[i] = false;
+            if p.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let xi = p.pos[i];
+            for d in [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]] {
+                let place = [xi[0] + s * d[0], xi[1] + s * d[1]];
+                let filled = sys.nbrs.of(i).iter().any(|&j| {
+                    let q = p.pos[j as usize];
+                    let (dx, dy) = (q[0] - place[0], q[1] - place[1]);
+                    dx * dx + dy * dy < tol2
+                });
+                if !filled {
+                    out[i] = true;
+                    break;
+                }
+            }
+        }
+    }
+
+    /// Steps (1)–(4): prediction, neighbours and ρ* at r*, free-surface identification, pressure solve and
+    /// dummy pressures. Leaves the particles at r* with p^{n+1}; `pos_n`, `vel_n` hold r^n, u^n.
+    pub fn predict_and_solve(&mut self, sys: &mut System, dt: f64) -> Result<StepInfo, StepError> {
+        let mut info = StepInfo::default();
+        let n = sys.particles.len();
+        let rho0 = sys.physics.rho0;
+        let nu = sys.physics.nu;
+        let g = sys.body_force.at(sys.t);
+        let eta2 = self.params.eta2_over_h2 * sys.kernel.h * sys.kernel.h;
+        self.pos_n.copy_from_slice(&sys.particles.pos);
+        self.vel_n.copy_from_slice(&sys.particles.vel);
+
+        // (1) prediction; viscosity with last step's lists at r^n (see the file header)
+        {
+            let p = &sys.particles;
+            let k = sys.kernel;
+            let nbrs = &sys.nbrs;
+            let visc_of = |i: usize| -> [f64; 2] {
+                if nu == 0.0 {
+                    return [0.0; 2];
+                }
+                let xi = p.pos[i];
+                let ui = p.vel[i];
+                let mut a = [0.0; 2];
+                for &j in nbrs.of(i) {
+                    let j = j as usize;
+                    let r = [xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]];
+                    let r2 = r[0] * r[0] + r[1] * r[1];
+                    let f = k.grad_factor(r2.sqrt());
+                    // 2 m_j ν/ρ0 (r·∇W)/(r² + η²) u_ij, with r·∇W = F r²
+                    let c = 2.0 * p.mass[j] * nu / rho0 * f * r2 / (r2 + eta2);
+                    a[0] += c * (ui[0] - p.vel[j][0]);
+                    a[1] += c * (ui[1] - p.vel[j][1]);
+                }
+                a
+            };
+            if sys.threads > 1 {
+                self.visc.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, v)| *v = visc_of(i));
+            } else {
+                self.visc.iter_mut().enumerate().for_each(|(i, v)| *v = visc_of(i));
+            }
+        }
+        {
+            let p = &mut sys.particles;
+            for i in 0..n {
+                let u = [
+                    p.vel[i][0] + dt * (g[0] + self.visc[i][0]),
+                    p.vel[i][1] + dt * (g[1] + self.visc[i][1]),
+                ];
+                self.u_star[i] = u;
+                if p.kind[i] == Kind::Fluid {
+                    p.pos[i] = [p.pos[i][0] + dt * u[0], p.pos[i][1] + dt * u[1]];
+                }
+            }
+        }
+
+        // (2) neighbours and ρ* at r*
+        let t0 = Instant::now();
+        sys.update_neighbours();
+        info.t_neighbours = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let mut rho_star = std::mem::take(&mut sys.particles.rho);
+        Self::summation_density(sys, &mut rho_star);
+        sys.particles.rho = rho_star;
+        for i in 0..n {
+            self.rho_ratio[i] = sys.particles.rho[i] / rho0;
+        }
+        let mut t_assembly = t1.elapsed().as_secs_f64();
+
+        // (3) free surface at r*
+        let fs_counts = {
+            let input = FsInput {
+                pos: &sys.particles.pos,
+                kind: &sys.particles.kind,
+                rho_ratio: &self.rho_ratio,
+                neighbours: &sys.nbrs,
+                previous: &self.fs_hist.previous,
+                before_previous: &self.fs_hist.before_previous,
+            };
+            detect_free_surface(&self.params.fs_params(), &input, &mut self.fs_cur, sys.threads > 1)
+        };
+        sys.particles.free_surface.copy_from_slice(&self.fs_cur);
+        self.fs_hist.advance(&mut self.fs_cur);
+
+        // (4) pressure equation
+        let t2 = Instant::now();
+        let p = &sys.particles;
+        let fs = &p.free_surface;
+        // divergence (4b) with ρ → ρ0 over all kinds, and α per particle
+        {
+            let k = sys.kernel;
+            let nbrs = &sys.nbrs;
+            let u_star = &self.u_star;
+            let div_of = |i: usize| -> f64 {
+                if p.kind[i] != Kind::Fluid || fs[i] {
+                    return 0.0;
+                }
+                let xi = p.pos[i];
+                let mut d = 0.0;
+                for &j in nbrs.of(i) {
+                    let j = j as usize;
+                    let r = [xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]];
+                    let f = k.grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
+                    let uij = [u_star[i][0] - u_star[j][0], u_star[i][1] - u_star[j][1]];
+                    d += p.mass[j] * f * (uij[0] * r[0] + uij[1] * r[1]);
+                }
+                -d / rho0
+            };
+            if sys.threads > 1 {
+                self.div.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, o)| *o = div_of(i));
+            } else {
+                self.div.iter_mut().enumerate().for_each(|(i, o)| *o = div_of(i));
+            }
+        }
+        let alpha = self.params.alpha;
+        for i in 0..n {
+            self.alpha_i[i] = match self.params.alpha_ref {
+                AlphaRef::OffNearFs if fs[i] || sys.nbrs.of(i).iter().any(|&j| fs[j as usize]) => 0.0,
+                _ => alpha,
+            };
+        }
+        let beta_u = match self.params.mixed_form {
+            MixedForm::Additive => 1.0,
+            MixedForm::Blended => 1.0 - alpha,
+        };
+        // unknowns: inner fluid and wet wall particles; Ma's stencils see fluid and wet walls only, so a dry
+        // wall particle (p = 0) never enters a wet wall's row
+        for i in 0..n {
+            self.ma_include[i] = match p.kind[i] {
+                Kind::Fluid => true,
+                Kind::Wall => sys.nbrs.of(i).iter().any(|&j| p.kind[j as usize] == Kind::Fluid),
+                Kind::Dummy => false,
+            };
+        }
+        let ma = MaGradient {
+            pos: &p.pos,
+            nbrs: &sys.nbrs,
+            include: &self.ma_include,
+            re: self.params.wall_grad_re_over_h * sys.kernel.h,
+        };
+        self.unknowns.clear();
+        {
+            let mut scratch = std::mem::take(&mut self.chunks[0].scratch);
+            for i in 0..n {
+                let unknown = match p.kind[i] {
+                    Kind::Fluid => !fs[i],
+                    Kind::Wall => {
+                        self.ma_include[i]
+                            && wall_is_wet(&ma, &p.kind, &sys.nbrs, i, p.normal[i], &mut scratch)
+                    }
+                    Kind::Dummy => false,
+                };
+                if unknown {
+                    self.col_of[i] = self.unknowns.len() as u32;
+                    self.unknowns.push(i as u32);
+                } else {
+                    self.col_of[i] = u32::MAX;
+                }
+            }
+            self.chunks[0].scratch = scratch;
+        }
+        let nu_k = self.unknowns.len();
+        let n_chunks = nu_k.div_ceil(CHUNK_ROWS);
+        if self.chunks.len() < n_chunks {
+            self.chunks.resize_with(n_chunks, RowChunk::default);
+        }
+        let ctx = PpeContext {
+            op: SphOperator::new(
+                &p.pos,
+                &self.vol,
+                sys.kernel,
+                self.params.eta2_over_h2,
+                &sys.nbrs,
+                &self.include,
+            ),
+            u_star: &self.u_star,
+            rho_star: &p.rho,
+            div: &self.div,
+            alpha: &self.alpha_i,
+            rho_ref: &self.rho_ref,
+            beta_u,
+            rho0,
+            dt,
+        };
+        let rows = &*self.rows;
+        let unknowns = &self.unknowns;
+        let col_of = &self.col_of;
+        let (u_star, vel_n) = (&self.u_star, &self.vel_n);
+        let fill = |c: usize, chunk: &mut RowChunk| -> Result<(), usize> {
+            chunk.entries.clear();
+            chunk.lengths.clear();
+            chunk.rhs.clear();
+            let a = c * CHUNK_ROWS;
+            let b = ((c + 1) * CHUNK_ROWS).min(nu_k);
+            for &i in &unknowns[a..b] {
+                let i = i as usize;
+                chunk.scratch.clear();
+                let rhs = match p.kind[i] {
+                    Kind::Fluid => rows.row(&ctx, i, &mut chunk.scratch),
+                    _ => wall_neumann_row(
+                        &ma,
+                        i,
+                        p.normal[i],
+                        u_star[i],
+                        vel_n[i],
+                        [0.0; 2], // walls at rest in the computational frame
+                        rho0,
+                        dt,
+                        &mut chunk.scratch,
+                    )
+                    .ok_or(i)?,
+                };
+                let before = chunk.entries.len();
+                for &(j, v) in &chunk.scratch {
+                    let cj = col_of[j as usize];
+                    if cj != u32::MAX {
+                        chunk.entries.push((cj as usize, v));
+                    }
+                }
+                chunk.lengths.push((chunk.entries.len() - before) as u32);
+                chunk.rhs.push(rhs);
+            }
+            Ok(())
+        };
+        let filled: Result<(), usize> = if sys.threads > 1 {
+            self.chunks[..n_chunks].par_iter_mut().enumerate().try_for_each(|(c, ch)| fill(c, ch))
+        } else {
+            self.chunks[..n_chunks].iter_mut().enumerate().try_for_each(|(c, ch)| fill(c, ch))
+        };
+        if let Err(i) = filled {
+            return Err(StepError::Solver {
+                reason: format!("degenerate wall stencil at particle {i}"),
+                step: sys.step,
+                t_tilde: sys.t_tilde(),
+            });
+        }
+        self.matrix.clear(nu_k);
+        self.rhs.clear();
+        for ch in &self.chunks[..n_chunks] {
+            let mut k = 0;
+            for (&len, &b) in ch.lengths.iter().zip(&ch.rhs) {
+                self.matrix.push_row(ch.entries[k..k + len as usize].iter().copied());
+                k += len as usize;
+                self.rhs.push(b);
+            }
+        }
+        self.x.clear();
+        self.x.extend(self.unknowns.iter().map(|&i| p.p[i as usize]));
+        t_assembly += t2.elapsed().as_secs_f64();
+        info.t_assembly = t_assembly;
+
+        let t3 = Instant::now();
+        let sp = SolverParams {
+            kind: self.params.solver_kind(nu_k),
+            rtol: self.params.rtol,
+            max_iters: self.params.max_iters,
+            row_scaling: self.params.row_scaling,
+        };
+        let solved = if nu_k > 0 {
+            Some(self.solver.solve(&self.matrix, &self.rhs, &mut self.x, &sp).map_err(|e| {
+                StepError::Solver { reason: e.to_string(), step: sys.step, t_tilde: sys.t_tilde() }
+            })?)
+        } else {
+            None
+        };
+        info.t_solve = t3.elapsed().as_secs_f64();
+        if let Some(s) = solved {
+            info.solver_iterations = s.iterations;
+            info.residual = s.rel_residual;
+        }
+        self.stats =
+            PressureSolveStats { unknowns: nu_k, nnz: self.matrix.nnz(), fs: fs_counts, solve: solved };
+        let p = &mut sys.particles;
+        for i in 0..n {
+            let c = self.col_of[i];
+            p.p[i] = if c == u32::MAX { 0.0 } else { self.x[c as usize] };
+        }
+        extrapolate_dummy_pressure(&p.pos, &self.nearest_wall, g, rho0, &mut p.p);
+        Ok(info)
+    }
+
+    /// Steps (5)–(6): correction at r*, position update from r^n, velocity wall condition.
+    fn correct(&mut self, sys: &mut System, dt: f64) {
+        let n = sys.particles.len();
+        let rho0 = sys.physics.rho0;
+        {
+            let p = &sys.particles;
+            let k = sys.kernel;
+            let nbrs = &sys.nbrs;
+            let form = self.params.pressure_gradient;
+            let ma = MaGradient {
+                pos: &p.pos,
+                nbrs,
+                include: &self.ma_include,
+                re: self.params.wall_grad_re_over_h * k.h,
+            };
+            let grad_of = |i: usize| -> [f64; 2] {
+                if p.kind[i] != Kind::Fluid {
+                    return [0.0; 2];
+                }
+                match form {
+                    PressureGradient::Ma2007 => {
+                        let g = ma.gradient(i, &p.p);
+                        [g[0] / rho0, g[1] / rho0]
+                    }
+                    _ => {
+                        let xi = p.pos[i];
+                        let pi = p.p[i];
+                        let mut a = [0.0; 2];
+                        for &j in nbrs.of(i) {
+                            let j = j as usize;
+                            let r = [xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]];
+                            let f = k.grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
+                            let w = match form {
+                                PressureGradient::SphSymmetric => p.mass[j] * (pi + p.p[j]) / (rho0 * rho0),
+                                _ => p.mass[j] / rho0 * (p.p[j] - pi) / rho0,
+                            };
+                            a[0] += w * f * r[0];
+                            a[1] += w * f * r[1];
+                        }
+                        a
+                    }
+                }
+            };
+            if sys.threads > 1 {
+                self.grad.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, o)| *o = grad_of(i));
+            } else {
+                self.grad.iter_mut().enumerate().for_each(|(i, o)| *o = grad_of(i));
+            }
+        }
+        let min_gap = 0.5 * sys.s;
+        let p = &mut sys.particles;
+        for i in 0..n {
+            if p.kind[i] != Kind::Fluid {
+                // wall and dummy particles keep U and their position
+                p.pos[i] = self.pos_n[i];
+                continue;
+            }
+            let u = [self.u_star[i][0] - dt * self.grad[i][0], self.u_star[i][1] - dt * self.grad[i][1]];
+            let mut x = [
+                self.pos_n[i][0] + 0.5 * dt * (self.vel_n[i][0] + u[0]),
+                self.pos_n[i][1] + 0.5 * dt * (self.vel_n[i][1] + u[1]),
+            ];
+            let mut u = u;
+            if self.params.velocity_wall_condition {
+                clamp_at_wall(
+                    i,
+                    &sys.nbrs,
+                    &p.kind,
+                    &p.normal,
+                    &self.vel_n,
+                    &self.pos_n,
+                    min_gap,
+                    &mut x,
+                    &mut u,
+                );
+            }
+            p.pos[i] = x;
+            p.vel[i] = u;
+        }
+    }
+}
+
+impl Method for Projection {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+
+    fn prepare(&mut self, sys: &mut System) -> Result<(), StepError> {
+        let n = sys.particles.len();
+        let rho0 = sys.physics.rho0;
+        for v in [&mut self.pos_n, &mut self.vel_n, &mut self.u_star, &mut self.visc, &mut self.grad] {
+            v.clear();
+            v.resize(n, [0.0; 2]);
+        }
+        for v in [&mut self.div, &mut self.alpha_i, &mut self.rho_ref, &mut self.rho_ratio] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        let p = &sys.particles;
+        self.vol = p.mass.iter().map(|m| m / rho0).collect();
+        self.include = p.kind.iter().map(|&k| k != Kind::Dummy).collect();
+        self.ma_include = vec![false; n];
+        self.col_of = vec![u32::MAX; n];
+        self.unknowns = Vec::with_capacity(n);
+        self.chunks.clear();
+        self.chunks.resize_with(n.div_ceil(CHUNK_ROWS).max(1), RowChunk::default);
+        self.nearest_wall = nearest_wall_of_dummies(&p.pos, &p.kind);
+        // reference densities for `initial_sum`; ρ0 otherwise
+        sys.update_neighbours();
+        let mut sum = vec![0.0; n];
+        Self::summation_density(sys, &mut sum);
+        for i in 0..n {
+            self.rho_ref[i] = match self.params.alpha_ref {
+                AlphaRef::InitialSum => sum[i],
+                _ => rho0,
+            };
+        }
+        // initial free surface (§9)
+        let mut init = vec![false; n];
+        Self::initial_surface(sys, &mut init);
+        self.fs_hist = FsHistory::new(&init);
+        self.fs_cur = vec![false; n];
+        let p = &mut sys.particles;
+        p.free_surface.copy_from_slice(&init);
+        // projection methods take ρ = ρ0; ρ is overwritten with ρ* every step
+        p.rho.iter_mut().for_each(|r| *r = rho0);
+        for i in 0..n {
+            if init[i] {
+                p.p[i] = 0.0;
+            }
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, sys: &mut System, dt: f64) -> Result<StepInfo, StepError> {
+        let info = self.predict_and_solve(sys, dt)?;
+        self.correct(sys, dt);
+        Ok(info)
+    }
+
+    fn checks_density(&self) -> bool {
+        // ρ* of splashing droplets falls far below ρ0/2 legitimately
+        false
+    }
+}
