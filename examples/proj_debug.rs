@@ -57,7 +57,7 @@ fn main() {
             tn += x.t_neighbours;
             it += x.solver_iterations as u64;
         }
-        if k % (nsteps / 5).max(1) == 0 || r.is_err() {
+        if k % (nsteps / 12).max(1) == 0 || r.is_err() {
             println!(
                 "step {k}: {:?} max|u| {:.4e} at {i} {:?} p {:.1} fs {} | {:?}",
                 r.as_ref().map(|x| x.solver_iterations),

@@ -92,10 +92,14 @@ pub fn extrapolate_dummy_pressure(
     }
 }
 
-/// Velocity condition (24) as in §8.4 for fluid particle `i`: with w the nearest wall particle among its
-/// neighbours and d = (r_i − r_w)·n_w, a particle closer than `min_gap` (s/2) that moves towards the wall
-/// ((u_i − U_w)·n_w < 0) loses its normal relative velocity and is put back to d = `min_gap`. Particles
-/// moving away are left alone (jets must be able to leave a wall). Returns true when it clamped.
+/// Velocity condition (24) as in §8.4 for fluid particle `i`: for every wall particle w among its neighbours
+/// that the particle faces (tangential offset |(r_i − r_w)·t_w| ≤ s, t_w ⊥ n_w), with d = (r_i − r_w)·n_w,
+/// a particle closer than `min_gap` (s/2) that moves towards the wall ((u_i − U_w)·n_w < 0) loses its normal
+/// relative velocity and is put back to d = `min_gap`. Walls are taken in neighbour order, so at a corner
+/// both walls act (the nearest wall particle alone would be the corner particle, whose bisector normal lets
+/// a particle slide into the corner). Particles moving away are left alone (jets must be able to leave a
+/// wall). Returns true when it clamped.
+#[allow(clippy::too_many_arguments)]
 pub fn clamp_at_wall(
     i: usize,
     nbrs: &NeighbourList,
@@ -107,33 +111,32 @@ pub fn clamp_at_wall(
     x: &mut [f64; 2],
     u: &mut [f64; 2],
 ) -> bool {
-    let mut best = (f64::INFINITY, usize::MAX);
+    let mut clamped = false;
+    // one spacing of tangential reach (min_gap is s/2), so the wall particles next to a corner cover the
+    // corner region too
+    let reach = 2.0 * min_gap * (1.0 + 1e-9);
     for &j in nbrs.of(i) {
-        let j = j as usize;
-        if kind[j] != Kind::Wall {
+        let w = j as usize;
+        if kind[w] != Kind::Wall {
             continue;
         }
-        let (dx, dy) = (x[0] - pos_walls[j][0], x[1] - pos_walls[j][1]);
-        let r2 = dx * dx + dy * dy;
-        if r2 < best.0 {
-            best = (r2, j);
+        let n = normal[w];
+        let rel = [x[0] - pos_walls[w][0], x[1] - pos_walls[w][1]];
+        let tangential = (-rel[0] * n[1] + rel[1] * n[0]).abs();
+        if tangential > reach {
+            continue;
+        }
+        let d = rel[0] * n[0] + rel[1] * n[1];
+        let un = (u[0] - wall_vel[w][0]) * n[0] + (u[1] - wall_vel[w][1]) * n[1];
+        if d < min_gap && un < 0.0 {
+            u[0] -= un * n[0];
+            u[1] -= un * n[1];
+            x[0] += (min_gap - d) * n[0];
+            x[1] += (min_gap - d) * n[1];
+            clamped = true;
         }
     }
-    let w = best.1;
-    if w == usize::MAX {
-        return false;
-    }
-    let n = normal[w];
-    let d = (x[0] - pos_walls[w][0]) * n[0] + (x[1] - pos_walls[w][1]) * n[1];
-    let un = (u[0] - wall_vel[w][0]) * n[0] + (u[1] - wall_vel[w][1]) * n[1];
-    if d < min_gap && un < 0.0 {
-        u[0] -= un * n[0];
-        u[1] -= un * n[1];
-        x[0] += (min_gap - d) * n[0];
-        x[1] += (min_gap - d) * n[1];
-        return true;
-    }
-    false
+    clamped
 }
 
 #[cfg(test)]

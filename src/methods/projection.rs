@@ -103,11 +103,11 @@ pub enum Cisph1GradientParam {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SolverChoice {
-    /// Sparse LU up to `lu_max_unknowns` unknowns, BiCGSTAB + ILU(0) above [default; §10].
+    /// Sparse LU up to `lu_max_unknowns` unknowns, BiCGSTAB + ILU(0) above (§10).
     Auto,
     /// faer sparse LU.
     SparseLu,
-    /// BiCGSTAB with ILU(0).
+    /// BiCGSTAB with ILU(0) [default].
     BicgstabIlu0,
     /// BiCGSTAB with Jacobi.
     BicgstabJacobi,
@@ -137,7 +137,9 @@ pub struct ProjectionParams {
     pub fs_rho_threshold: f64,
     /// Steps of flag history that make candidates, 2 [P].
     pub fs_candidate_history_steps: usize,
-    /// Linear solver [C]: auto (LU for ≤ `lu_max_unknowns`, else BiCGSTAB + ILU(0)).
+    /// Linear solver [C]: bicgstab_ilu0 (default), sparse_lu, bicgstab_jacobi, bicgstab, or auto (LU for
+    /// ≤ `lu_max_unknowns` unknowns). BiCGSTAB + ILU(0) is the default because the LU re-factors its
+    /// pattern every step: measured 18 ms per solve against 1.5 ms (≈ 8 iterations) at M = 800.
     pub solver: SolverChoice,
     /// Largest system solved by LU under `auto` (§10: N ≲ 1e4) [C].
     pub lu_max_unknowns: usize,
@@ -153,6 +155,10 @@ pub struct ProjectionParams {
     pub wall_grad_re_over_h: f64,
     /// Apply the velocity wall condition (§8.4) [C].
     pub velocity_wall_condition: bool,
+    /// A wet wall particle with ρ*/ρ0 ≤ `fs_rho_threshold` (a wall particle at or above the free surface)
+    /// gets p = 0 like a free-surface particle instead of a Neumann row [C, not in the paper]: without it
+    /// the Neumann rows extrapolate negative pressures up the dry wall, which pull the fluid up the walls.
+    pub wall_surface_density: bool,
 }
 
 impl Default for ProjectionParams {
@@ -167,7 +173,7 @@ impl Default for ProjectionParams {
             fs_mode: FsModeParam::Zheng2012,
             fs_rho_threshold: 0.90,
             fs_candidate_history_steps: 2,
-            solver: SolverChoice::Auto,
+            solver: SolverChoice::BicgstabIlu0,
             lu_max_unknowns: 10_000,
             rtol: 1e-8,
             max_iters: 1000,
@@ -175,6 +181,7 @@ impl Default for ProjectionParams {
             eta2_over_h2: 0.01,
             wall_grad_re_over_h: 2.0,
             velocity_wall_condition: true,
+            wall_surface_density: true,
         }
     }
 }

@@ -1,0 +1,14 @@
+# Benchmark (issue: projection methods): dam break B, M = 7200, 2000 steps of dt~ = 0.002 to t~ = 4, ISPH and
+# CISPH2 (the paper's Table 1: 1893 s and 2046 s). Run one job at a time on both cores:
+#   isphr-batch run experiments/bench_projection.yaml --shard 1/2 && isphr-batch run experiments/bench_projection.yaml --shard 2/2
+name: bench_projection
+case:
+  name: dam_break
+  params: {particles: 7200, top_wall: true}
+# alpha: 0 (divergence-free PPE): α = 0.1 diverges in this reconstruction (docs/experiments.md)
+methods:
+  - {name: isph, params: {alpha: 0.0}}
+  - {name: cisph2, params: {alpha: 0.0}}
+t_end: 4.0
+outputs:
+  interval: 0.002   # every step, so the p2 roughness of dam break B comes out too

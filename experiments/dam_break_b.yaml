@@ -1,0 +1,27 @@
+# Dam break B (docs/method.md §12.2, Fig. 14, Table 1): breaking in the closed 2H × 2H tank, to t~ = 4,
+# all methods at M = 7200 with the paper's time steps (§11). p2 on the right wall at 0.05H, its roughness
+# (RMS of the 0.1-t~ high-pass, t~ ≥ 0.1) in the summary: the paper says SPH is noisiest, ISPH and CISPH2
+# smaller but visible.
+name: dam_break_b
+description: dam break B, closed tank, all methods at M = 7200, to t~ = 4, p2 histories
+case:
+  name: dam_break
+  params: {particles: 7200, top_wall: true}
+# alpha: 0 — with the paper's α = 0.1 every projection run of this reconstruction diverges (still tank and
+# dam break, every α reference and gradient form; see docs/experiments.md), so these runs use the
+# divergence-free PPE (17).
+methods:
+  - wcsph
+  - {name: isph, params: {alpha: 0.0}}
+  - {name: cisph1, params: {alpha: 0.0}}
+  - {name: cisph2, params: {alpha: 0.0}}
+t_end: 4.0
+outputs:
+  interval: 0.002
+  snapshots: [1.0, 2.0, 3.0, 4.0]
+figures:
+  - {kind: time_history, probe: p2}
+  - {kind: time_history, probe: p1}
+  - {kind: time_history, probe: x_front_over_l}
+  - {kind: snapshot, time: 2.0}
+  - {kind: snapshot, time: 4.0}
