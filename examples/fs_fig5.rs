@@ -1,7 +1,7 @@
 //! Free-surface identification on a dam-break snapshot (docs/method.md §9, the paper's Fig. 5):
 //! `cargo run --release --example fs_fig5 -- [method] [M] [t_end] [out.png]` (defaults cisph2 3200 2.0
 //! results/fs_fig5.png). Runs the dam break (case defaults, walls on_wall) to t~ = t_end with the method's
-//! defaults, then on that one state detects the surface with zheng2012 (history = the method's last two
+//! defaults (but α = 0), then on that one state detects the surface with zheng2012 (history = the method's last two
 //! steps' flags) and with density_only (ρ*/ρ0 ≤ 0.9), and counts the *interior false positives*: flagged
 //! particles with a full neighbourhood, i.e. whose largest angular gap between neighbours (all kinds,
 //! within 2h) is below 90°. Draws both panels (flagged red, false positives blue) into the PNG.
@@ -59,7 +59,8 @@ fn main() -> anyhow::Result<()> {
         setup.domain,
         2,
     );
-    let params = ProjectionParams::default();
+    // α = 0: the paper's α = 0.1 diverges in this reconstruction (docs/experiments.md)
+    let params = ProjectionParams { alpha: 0.0, ..ProjectionParams::default() };
     let mut pm = match method.as_str() {
         "isph" => Projection::isph(params),
         "cisph1" => Projection::cisph1(params),

@@ -1,6 +1,6 @@
 # Benchmark (issue: projection methods): dam break B, M = 7200, 2000 steps of dt~ = 0.002 to t~ = 4, ISPH and
 # CISPH2 (the paper's Table 1: 1893 s and 2046 s). Run one job at a time on both cores:
-#   isphr-batch run experiments/bench_projection.yaml --shard 1/2 && isphr-batch run experiments/bench_projection.yaml --shard 2/2
+#   isphr-batch run experiments/bench_projection.yaml --shard 0/2 && isphr-batch run experiments/bench_projection.yaml --shard 1/2
 name: bench_projection
 case:
   name: dam_break

@@ -197,8 +197,17 @@ impl Case for DamBreak {
         // its centred moving average over ROUGHNESS_WINDOW t~, on t~ ≥ ROUGHNESS_START (skips the start)
         for sensor in &self.params.sensors {
             let Some(col) = series.column(&sensor.name) else { continue };
-            let k0 = series.t_tilde.iter().position(|&t| t >= Self::ROUGHNESS_START).unwrap_or(series.len());
-            let r = roughness(&series.t_tilde[k0..], &col[k0..], Self::ROUGHNESS_WINDOW);
+            let t = &series.t_tilde;
+            let k0 = t.iter().position(|&t| t >= Self::ROUGHNESS_START).unwrap_or(series.len());
+            // the last record (the final step) may fall off the output grid: keep the uniform part
+            let mut k1 = t.len();
+            if k1 >= k0 + 3 {
+                let dt = t[k0 + 1] - t[k0];
+                while k1 > k0 + 2 && ((t[k1 - 1] - t[k1 - 2]) - dt).abs() > 1e-6 * dt.abs().max(1e-12) {
+                    k1 -= 1;
+                }
+            }
+            let r = roughness(&t[k0..k1], &col[k0..k1], Self::ROUGHNESS_WINDOW);
             out.push((format!("{}_roughness", sensor.name), r.map_or(f64::NAN, |r| r.rms)));
         }
         out

@@ -147,6 +147,9 @@ pub struct ProjectionParams {
     pub rtol: f64,
     /// Most BiCGSTAB iterations per solve [C].
     pub max_iters: u32,
+    /// When an iterative solve fails, retry that step once with sparse LU [C]; the job fails only if LU
+    /// fails too. The number of fallbacks is kept (`Projection::lu_fallbacks`).
+    pub fallback_lu: bool,
     /// Row scaling of the system (every row's largest |a_ij| = 1) [C, §10].
     pub row_scaling: bool,
     /// η²/h² = 0.01 [P].
@@ -177,6 +180,7 @@ impl Default for ProjectionParams {
             lu_max_unknowns: 10_000,
             rtol: 1e-8,
             max_iters: 1000,
+            fallback_lu: true,
             row_scaling: true,
             eta2_over_h2: 0.01,
             wall_grad_re_over_h: 2.0,
@@ -331,6 +335,7 @@ pub struct Projection {
     nearest_wall: Vec<u32>,
     grad: Vec<[f64; 2]>,
     stats: PressureSolveStats,
+    fallbacks: u64,
 }
 
 impl Projection {
@@ -363,6 +368,7 @@ impl Projection {
             nearest_wall: Vec::new(),
             grad: Vec::new(),
             stats: PressureSolveStats::default(),
+            fallbacks: 0,
         }
     }
 
@@ -387,6 +393,11 @@ impl Projection {
     /// Its parameters.
     pub fn params(&self) -> &ProjectionParams {
         &self.params
+    }
+
+    /// Iterative solves that failed and were redone by sparse LU.
+    pub fn lu_fallbacks(&self) -> u64 {
+        self.fallbacks
     }
 
     /// Statistics of the last pressure solve.
@@ -703,8 +714,23 @@ impl Projection {
             row_scaling: self.params.row_scaling,
         };
         let solved = if nu_k > 0 {
-            Some(self.solver.solve(&self.matrix, &self.rhs, &mut self.x, &sp).map_err(|e| {
-                StepError::Solver { reason: e.to_string(), step: sys.step, t_tilde: sys.t_tilde() }
+            let first = self.solver.solve(&self.matrix, &self.rhs, &mut self.x, &sp);
+            let result = match first {
+                Err(e) if self.params.fallback_lu && sp.kind != SolverKind::SparseLu => {
+                    // an iterative failure (stagnation, ILU(0) zero pivot) gets one sparse LU solve
+                    self.x.iter_mut().zip(&self.unknowns).for_each(|(x, &i)| *x = p.p[i as usize]);
+                    let lu = SolverParams { kind: SolverKind::SparseLu, ..sp };
+                    self.fallbacks += 1;
+                    self.solver
+                        .solve(&self.matrix, &self.rhs, &mut self.x, &lu)
+                        .map_err(|e2| format!("{e}; LU fallback: {e2}"))
+                }
+                other => other.map_err(|e| e.to_string()),
+            };
+            Some(result.map_err(|reason| StepError::Solver {
+                reason,
+                step: sys.step,
+                t_tilde: sys.t_tilde(),
             })?)
         } else {
             None
