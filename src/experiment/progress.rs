@@ -37,6 +37,9 @@ impl Progress {
     /// Progress for `total` jobs to run (`skipped` were done already).
     pub fn new(total: usize, skipped: usize, quiet: bool) -> Self {
         let tty = std::io::stderr().is_terminal();
+        if !quiet {
+            eprintln!("{total} jobs to run, {skipped} already done");
+        }
         let (multi, sweep) = if quiet || !tty {
             (None, None)
         } else {
@@ -50,12 +53,10 @@ impl Progress {
                 .progress_chars("=> "),
             );
             bar.set_prefix("sweep");
+            bar.enable_steady_tick(Duration::from_millis(500));
             (Some(multi), Some(bar))
         };
         let plain = !quiet && !tty;
-        if !quiet {
-            eprintln!("{total} jobs to run, {skipped} already done");
-        }
         Self {
             multi,
             sweep,
