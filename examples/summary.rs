@@ -1,6 +1,5 @@
 //! Print chosen columns of a results summary: `cargo run --release --example summary -- results/X col1 col2 …`
 //! (columns are matched by substring; `id`, `method`, `status` always shown).
-use polars::prelude::*;
 use std::path::Path;
 
 fn main() -> anyhow::Result<()> {
