@@ -6,7 +6,6 @@ use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::still_water::{StillWater, StillWaterParams};
 use isphr::cases::tank::WallOffset;
 use isphr::cases::{Case, CaseSetup};
-use isphr::core::kernel::CubicSpline;
 use isphr::core::method::Method;
 use isphr::core::particles::Kind;
 use isphr::core::system::System;
@@ -25,16 +24,7 @@ fn make(name: &str, params: ProjectionParams) -> Projection {
 }
 
 fn system(setup: &CaseSetup, threads: usize) -> System {
-    let kernel = CubicSpline::from_spacing(setup.s, setup.h_over_s);
-    System::new(
-        setup.particles.clone(),
-        kernel,
-        setup.s,
-        setup.physics,
-        setup.body_force,
-        setup.domain,
-        threads,
-    )
+    setup.system(threads)
 }
 
 fn run_case(

@@ -21,9 +21,7 @@ fn run_case(
     output_every: u64,
     threads: usize,
 ) -> (System, RunOutput) {
-    let kernel = CubicSpline::from_spacing(setup.s, setup.h_over_s);
-    let mut sys =
-        System::new(setup.particles, kernel, setup.s, setup.physics, setup.body_force, setup.domain, threads);
+    let mut sys = setup.system(threads);
     let n_steps = (t_end / dt_tilde).round() as u64;
     let ctl =
         RunControl { dt: dt_tilde * setup.physics.t_ref(), n_steps, output_every, snapshot_steps: vec![] };

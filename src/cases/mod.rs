@@ -34,6 +34,22 @@ pub struct CaseSetup {
     pub probes: Vec<Probe>,
 }
 
+impl CaseSetup {
+    /// The system at t = 0 for this set-up (kernel h = h_over_s·s), with `threads` inside a step.
+    pub fn system(&self, threads: usize) -> crate::core::system::System {
+        let kernel = crate::core::kernel::CubicSpline::from_spacing(self.s, self.h_over_s);
+        crate::core::system::System::new(
+            self.particles.clone(),
+            kernel,
+            self.s,
+            self.physics,
+            self.body_force,
+            self.domain,
+            threads,
+        )
+    }
+}
+
 /// A named scalar result, e.g. an error against a reference.
 pub type Metric = (String, f64);
 

@@ -17,9 +17,7 @@ use super::progress::Progress;
 use super::registry;
 use super::spec::{Experiment, Job};
 use super::store::{self, JobFiles, JobRecord};
-use crate::core::kernel::CubicSpline;
 use crate::core::particles::Kind;
-use crate::core::system::System;
 use crate::core::time_loop::{self, RunControl};
 
 /// Number of solver runs started in this process (tests use it to prove that plotting runs none).
@@ -142,7 +140,6 @@ fn execute_inner(
     let mut method = registry::make_method(&job.method, &job.method_params)
         .map_err(|e| anyhow::anyhow!("{}: {}", e.path, e.message))?;
     let setup = case.setup()?;
-    let kernel = CubicSpline::from_spacing(setup.s, setup.h_over_s);
     record.s = setup.s;
     record.fluid_particles = setup.particles.count(Kind::Fluid);
     record.total_particles = setup.particles.len();
@@ -157,15 +154,7 @@ fn execute_inner(
     let ctl = RunControl { dt, n_steps, output_every, snapshot_steps };
     let probes = setup.probes.clone();
     let mut run = |record: &mut JobRecord| {
-        let mut sys = System::new(
-            setup.particles.clone(),
-            kernel,
-            setup.s,
-            setup.physics,
-            setup.body_force,
-            setup.domain,
-            threads,
-        );
+        let mut sys = setup.system(threads);
         let cpu0 = cpu_of_pool(threads);
         let mut progress_fn = |k: u64, t: f64| progress(k, t);
         let out = time_loop::run(&mut sys, method.as_mut(), &probes, &ctl, &mut progress_fn);
