@@ -10,7 +10,6 @@ use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::tank::WallOffset;
 use isphr::cases::Case;
 use isphr::core::free_surface::{detect_free_surface, FsInput, FsMode, FsParams};
-use isphr::core::kernel::CubicSpline;
 use isphr::core::particles::Kind;
 use isphr::core::system::System;
 use isphr::core::time_loop::{run, RunControl};
@@ -49,16 +48,7 @@ fn main() -> anyhow::Result<()> {
         params: DamBreakParams { particles: m, wall_offset: WallOffset::OnWall, ..Default::default() },
     };
     let setup = case.setup().map_err(|e| anyhow::anyhow!("{e}"))?;
-    let kernel = CubicSpline::from_spacing(setup.s, setup.h_over_s);
-    let mut sys = System::new(
-        setup.particles.clone(),
-        kernel,
-        setup.s,
-        setup.physics,
-        setup.body_force,
-        setup.domain,
-        2,
-    );
+    let mut sys = setup.system(2);
     // α = 0: the paper's α = 0.1 diverges in this reconstruction (docs/experiments.md)
     let params = ProjectionParams { alpha: 0.0, ..ProjectionParams::default() };
     let mut pm = match method.as_str() {
@@ -85,10 +75,10 @@ fn main() -> anyhow::Result<()> {
     let mut ratio = vec![0.0; n];
     for i in 0..n {
         let p = &sys.particles;
-        let mut r = p.mass[i] * kernel.w(0.0);
+        let mut r = p.mass[i] * sys.kernel.w(0.0);
         for &j in sys.nbrs.of(i) {
             let q = p.pos[j as usize];
-            r += p.mass[j as usize] * kernel.w((p.pos[i][0] - q[0]).hypot(p.pos[i][1] - q[1]));
+            r += p.mass[j as usize] * sys.kernel.w((p.pos[i][0] - q[0]).hypot(p.pos[i][1] - q[1]));
         }
         ratio[i] = r / rho0;
     }

@@ -1,10 +1,8 @@
 use isphr::cases::still_water::{StillWater, StillWaterParams};
 use isphr::cases::tank::WallOffset;
 use isphr::cases::Case;
-use isphr::core::kernel::CubicSpline;
 use isphr::core::method::Method;
 use isphr::core::particles::Kind;
-use isphr::core::system::System;
 use isphr::methods::projection::{Projection, ProjectionParams};
 
 fn main() {
@@ -16,16 +14,7 @@ fn main() {
         params: StillWaterParams { particles: 800, wall_offset: WallOffset::OnWall, ..Default::default() },
     };
     let setup = case.setup().unwrap();
-    let kernel = CubicSpline::from_spacing(setup.s, setup.h_over_s);
-    let mut sys = System::new(
-        setup.particles.clone(),
-        kernel,
-        setup.s,
-        setup.physics,
-        setup.body_force,
-        setup.domain,
-        1,
-    );
+    let mut sys = setup.system(1);
     let mut m = match name {
         "isph" => Projection::isph(params),
         "cisph1" => Projection::cisph1(params),

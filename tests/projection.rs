@@ -2,14 +2,15 @@
 //! tank and the dam break, in the release profile. Each test prints what it measured and says why its
 //! tolerance is what it is.
 
+mod common;
+use common::run_case;
+
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::still_water::{StillWater, StillWaterParams};
 use isphr::cases::tank::WallOffset;
-use isphr::cases::{Case, CaseSetup};
+use isphr::cases::Case;
 use isphr::core::method::Method;
 use isphr::core::particles::Kind;
-use isphr::core::system::System;
-use isphr::core::time_loop::{run, RunControl, RunOutput};
 use isphr::methods::projection::{Projection, ProjectionParams};
 
 const METHODS: [&str; 3] = ["isph", "cisph1", "cisph2"];
@@ -21,26 +22,6 @@ fn make(name: &str, params: ProjectionParams) -> Projection {
         "cisph2" => Projection::cisph2(params),
         _ => unreachable!(),
     }
-}
-
-fn system(setup: &CaseSetup, threads: usize) -> System {
-    setup.system(threads)
-}
-
-fn run_case(
-    setup: &CaseSetup,
-    method: &mut dyn Method,
-    dt_tilde: f64,
-    t_end: f64,
-    output_every: u64,
-    threads: usize,
-) -> (System, RunOutput) {
-    let mut sys = system(setup, threads);
-    let n_steps = (t_end / dt_tilde).round() as u64;
-    let ctl =
-        RunControl { dt: dt_tilde * setup.physics.t_ref(), n_steps, output_every, snapshot_steps: vec![] };
-    let out = run(&mut sys, method, &setup.probes, &ctl, &mut |_, _| {});
-    (sys, out)
 }
 
 fn still_tank(particles: usize) -> StillWater {
@@ -59,7 +40,7 @@ fn still_tank(particles: usize) -> StillWater {
 fn hydrostatic_error(name: &str, solver: &str) -> (f64, usize) {
     let case = still_tank(800);
     let setup = case.setup().unwrap();
-    let mut sys = system(&setup, 2);
+    let mut sys = setup.system(2);
     let params: ProjectionParams =
         serde_yaml::from_str(&format!("{{alpha: 0.0, solver: {solver}}}")).unwrap();
     let mut m = make(name, params);

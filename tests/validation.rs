@@ -1,33 +1,19 @@
 //! Validations of the methods on their cases, in the release profile (`make test`).
 //! Each test says which docs/method.md section it checks and why its tolerance is what it is.
 
+mod common;
+use common::run_case;
+
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::still_water::{StillWater, StillWaterParams};
 use isphr::cases::tank::{set_hydrostatic_pressure, FluidBlock, Tank, WallOffset};
-use isphr::cases::{Case, CaseSetup};
+use isphr::cases::Case;
 use isphr::core::body_force::BodyForce;
 use isphr::core::kernel::CubicSpline;
 use isphr::core::particles::Kind;
 use isphr::core::system::{Physics, System};
 use isphr::core::time_loop::{run, RunControl, RunOutput};
 use isphr::methods::wcsph::{Wcsph, WcsphParams};
-use isphr::methods::Method;
-
-fn run_case(
-    setup: CaseSetup,
-    method: &mut dyn Method,
-    dt_tilde: f64,
-    t_end: f64,
-    output_every: u64,
-    threads: usize,
-) -> (System, RunOutput) {
-    let mut sys = setup.system(threads);
-    let n_steps = (t_end / dt_tilde).round() as u64;
-    let ctl =
-        RunControl { dt: dt_tilde * setup.physics.t_ref(), n_steps, output_every, snapshot_steps: vec![] };
-    let out = run(&mut sys, method, &setup.probes, &ctl, &mut |_, _| {});
-    (sys, out)
-}
 
 /// Still water, 1 m × 0.5 m, 2 s of physical time (issue 2): bottom pressure within 3 % of
 /// ρgd, no fluid particle moves more than 0.1 s, the surface row stays flat within 0.1 s.
@@ -48,7 +34,7 @@ fn wcsph_still_water_stays_at_rest() {
     let t_ref = setup.physics.t_ref();
     let t_end = 2.0 / t_ref;
     // dt~ = 0.001 (CFL c0·dt/h = 0.16 at M = 800): stable and 3× cheaper than the paper's 0.000313
-    let (_, out) = run_case(setup, &mut Wcsph::new(WcsphParams::default()), 0.001, t_end, 50, 2);
+    let (_, out) = run_case(&setup, &mut Wcsph::new(WcsphParams::default()), 0.001, t_end, 50, 2);
     assert!(out.error.is_none(), "{:?}", out.error);
     let m = case.metrics(&out.series);
     let get = |k: &str| m.iter().find(|x| x.0 == k).unwrap().1;
@@ -76,7 +62,7 @@ fn dam_break_front_error(m: usize) -> (f64, usize, RunOutput) {
     };
     let setup = case.setup().unwrap();
     // to t~ = 1.3 (T = 2.6), past the last reference point used (T ≤ 2.5)
-    let (_, out) = run_case(setup, &mut Wcsph::new(WcsphParams::default()), 0.000313, 1.3, 16, 2);
+    let (_, out) = run_case(&setup, &mut Wcsph::new(WcsphParams::default()), 0.000313, 1.3, 16, 2);
     assert!(out.error.is_none(), "{:?}", out.error);
     let metrics = case.metrics(&out.series);
     let err = metrics.iter().find(|x| x.0 == "front_error_martin_moyce").unwrap().1;
