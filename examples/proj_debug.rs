@@ -11,7 +11,15 @@ fn main() {
     let yaml = args.get(2).cloned().unwrap_or_else(|| "{}".into());
     let params: ProjectionParams = serde_yaml::from_str(&yaml).unwrap();
     let case = StillWater {
-        params: StillWaterParams { particles: 800, wall_offset: WallOffset::OnWall, ..Default::default() },
+        params: StillWaterParams {
+            particles: 800,
+            wall_offset: if std::env::var("LATTICE").is_ok() {
+                WallOffset::Lattice
+            } else {
+                WallOffset::OnWall
+            },
+            ..Default::default()
+        },
     };
     let setup = case.setup().unwrap();
     let mut sys = setup.system(1);
@@ -56,6 +64,22 @@ fn main() {
                 p.free_surface[i],
                 m.last_solve().fs
             );
+        }
+        if std::env::var("DUMP_AT").ok().and_then(|v| v.parse::<u64>().ok()) == Some(k) {
+            let mut idx: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i] == Kind::Fluid).collect();
+            idx.sort_by(|&a, &b| p.vel[b][0].hypot(p.vel[b][1]).total_cmp(&p.vel[a][0].hypot(p.vel[a][1])));
+            for &i in idx.iter().take(16) {
+                println!(
+                    "  {i}: x {:.5} {:.5} u {:+.3e} {:+.3e} p {:.2} fs {} rho* {:.4}",
+                    p.pos[i][0],
+                    p.pos[i][1],
+                    p.vel[i][0],
+                    p.vel[i][1],
+                    p.p[i],
+                    p.free_surface[i],
+                    p.rho[i] / 1000.0
+                );
+            }
         }
         if r.is_err() {
             println!("{:?}", r);

@@ -99,6 +99,18 @@ pub enum Cisph1GradientParam {
     Plain,
 }
 
+/// Wall particles that take p = 0 as part of the free surface (`wall_surface`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallSurface {
+    /// Every wet wall particle carries a Neumann row.
+    None,
+    /// A wet wall particle with ρ*/ρ0 ≤ `fs_rho_threshold` [default].
+    Density,
+    /// A wet wall particle with no fluid neighbour higher than itself (along −g_eff).
+    AboveFluid,
+}
+
 /// Linear solver (§10, §15 Q16).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -135,6 +147,10 @@ pub struct ProjectionParams {
     pub fs_mode: FsModeParam,
     /// Density-ratio threshold of the free-surface tests, 0.90 [P].
     pub fs_rho_threshold: f64,
+    /// A fluid particle with fewer fluid and wall neighbours than this is a free-surface particle whatever
+    /// the tests say (a splash or filament, whose row would be empty or degenerate); 0 turns the rule off
+    /// [C, not in the paper].
+    pub fs_min_neighbours: usize,
     /// Steps of flag history that make candidates, 2 [P].
     pub fs_candidate_history_steps: usize,
     /// Linear solver [C]: bicgstab_ilu0 (default), sparse_lu, bicgstab_jacobi, bicgstab, or auto (LU for
@@ -143,7 +159,11 @@ pub struct ProjectionParams {
     pub solver: SolverChoice,
     /// Largest system solved by LU under `auto` (§10: N ≲ 1e4) [C].
     pub lu_max_unknowns: usize,
-    /// Relative (row-scaled) residual tolerance, 1e-8 [C].
+    /// Relative (row-scaled) residual tolerance, 1e-10 [C]. The tolerance is relative to ‖B‖, which the
+    /// hydrostatic part dominates, and BiCGSTAB starts from the last pressure: at 1e-8 it returns after 0–1
+    /// iterations while perturbations below that level grow unchecked (still tank, CISPH2 with Ma's
+    /// gradient: |u| 1e-9 → 1e-5 m/s in 2000 steps, diverging at t~ = 7.9; at 1e-10 it stays below 4e-4 m/s
+    /// to t~ = 8.86, as with sparse LU).
     pub rtol: f64,
     /// Most BiCGSTAB iterations per solve [C].
     pub max_iters: u32,
@@ -158,10 +178,10 @@ pub struct ProjectionParams {
     pub wall_grad_re_over_h: f64,
     /// Apply the velocity wall condition (§8.4) [C].
     pub velocity_wall_condition: bool,
-    /// A wet wall particle with ρ*/ρ0 ≤ `fs_rho_threshold` (a wall particle at or above the free surface)
-    /// gets p = 0 like a free-surface particle instead of a Neumann row [C, not in the paper]: without it
-    /// the Neumann rows extrapolate negative pressures up the dry wall, which pull the fluid up the walls.
-    pub wall_surface_density: bool,
+    /// Which wet wall particles count as lying at or above the free surface and get p = 0 like a surface
+    /// particle instead of a Neumann row [C, not in the paper]: without it the Neumann rows extrapolate
+    /// pressures up the dry part of a wall, which pull the fluid up the walls.
+    pub wall_surface: WallSurface,
 }
 
 impl Default for ProjectionParams {
@@ -176,16 +196,17 @@ impl Default for ProjectionParams {
             fs_mode: FsModeParam::Zheng2012,
             fs_rho_threshold: 0.90,
             fs_candidate_history_steps: 2,
+            fs_min_neighbours: 6,
             solver: SolverChoice::BicgstabIlu0,
             lu_max_unknowns: 10_000,
-            rtol: 1e-8,
+            rtol: 1e-10,
             max_iters: 1000,
             fallback_lu: true,
             row_scaling: true,
             eta2_over_h2: 0.01,
             wall_grad_re_over_h: 2.0,
             velocity_wall_condition: true,
-            wall_surface_density: true,
+            wall_surface: WallSurface::Density,
         }
     }
 }
@@ -427,13 +448,16 @@ impl Projection {
     }
 
     /// Initial free surface (§9, [C]): a fluid particle is on the surface when one of the four lattice
-    /// neighbour places r ± s e_x, r ± s e_y holds no particle of any kind within 0.6 s. On the initial
-    /// lattices this is the top row and, for the dam break, the face column; the wall rows s/2 away
-    /// (on_wall) or s away (lattice) fill the places towards the walls.
+    /// neighbour places r ± s e_x, r ± s e_y holds no fluid particle and no submerged wall or dummy particle
+    /// within 0.75 s (the on_wall wall rows sit s/2 along and s/2 across, 0.71 s, from a wall-side place). A
+    /// wall or dummy particle is submerged when a fluid particle in its list lies higher than it: the dry wall
+    /// above the water does not close the surface, so the top particles next to the side walls are surface
+    /// particles too. On the initial lattices this is the whole top row and, for the dam break, the face
+    /// column.
     fn initial_surface(sys: &System, out: &mut [bool]) {
         let p = &sys.particles;
         let s = sys.s;
-        let tol2 = (0.6 * s) * (0.6 * s);
+        let tol2 = (0.75 * s) * (0.75 * s);
         for i in 0..p.len() {
             out[i] = false;
             if p.kind[i] != Kind::Fluid {
@@ -442,11 +466,17 @@ impl Projection {
             let xi = p.pos[i];
             for d in [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]] {
                 let place = [xi[0] + s * d[0], xi[1] + s * d[1]];
-                let filled = sys.nbrs.of(i).iter().any(|&j| {
-                    let q = p.pos[j as usize];
-                    let (dx, dy) = (q[0] - place[0], q[1] - place[1]);
-                    dx * dx + dy * dy < tol2
-                });
+                let filled =
+                    sys.nbrs.of(i).iter().any(|&j| {
+                        let j = j as usize;
+                        let q = p.pos[j];
+                        let (dx, dy) = (q[0] - place[0], q[1] - place[1]);
+                        dx * dx + dy * dy < tol2
+                            && (p.kind[j] == Kind::Fluid
+                                || sys.nbrs.of(j).iter().any(|&f| {
+                                    p.kind[f as usize] == Kind::Fluid && p.pos[f as usize][1] > q[1]
+                                }))
+                    });
                 if !filled {
                     out[i] = true;
                     break;
@@ -536,6 +566,20 @@ impl Projection {
             };
             detect_free_surface(&self.params.fs_params(), &input, &mut self.fs_cur, sys.threads > 1)
         };
+        // a fluid particle with fewer than `fs_min_neighbours` fluid or wall neighbours (a splash, a thin
+        // filament) is a surface particle whatever the tests say: its row would be empty or degenerate
+        let min_nb = self.params.fs_min_neighbours;
+        if min_nb > 0 {
+            let p = &sys.particles;
+            for i in 0..n {
+                if p.kind[i] == Kind::Fluid && !self.fs_cur[i] {
+                    let count = sys.nbrs.of(i).iter().filter(|&&j| p.kind[j as usize] != Kind::Dummy).count();
+                    if count < min_nb {
+                        self.fs_cur[i] = true;
+                    }
+                }
+            }
+        }
         sys.particles.free_surface.copy_from_slice(&self.fs_cur);
         self.fs_hist.advance(&mut self.fs_cur);
 
@@ -596,6 +640,14 @@ impl Projection {
             re: self.params.wall_grad_re_over_h * sys.kernel.h,
         };
         self.unknowns.clear();
+        let up = {
+            let norm = g[0].hypot(g[1]);
+            if norm > 0.0 {
+                [-g[0] / norm, -g[1] / norm]
+            } else {
+                [0.0, 1.0]
+            }
+        };
         {
             let mut scratch = std::mem::take(&mut self.chunks[0].scratch);
             for i in 0..n {
@@ -603,6 +655,16 @@ impl Projection {
                     Kind::Fluid => !fs[i],
                     Kind::Wall => {
                         self.ma_include[i]
+                            && !match self.params.wall_surface {
+                                WallSurface::None => false,
+                                WallSurface::Density => self.rho_ratio[i] <= self.params.fs_rho_threshold,
+                                WallSurface::AboveFluid => !sys.nbrs.of(i).iter().any(|&j| {
+                                    let q = p.pos[j as usize];
+                                    let xi = p.pos[i];
+                                    p.kind[j as usize] == Kind::Fluid
+                                        && (q[0] - xi[0]) * up[0] + (q[1] - xi[1]) * up[1] > 0.0
+                                }),
+                            }
                             && wall_is_wet(&ma, &p.kind, &sys.nbrs, i, p.normal[i], &mut scratch)
                     }
                     Kind::Dummy => false,
@@ -770,29 +832,25 @@ impl Projection {
                 if p.kind[i] != Kind::Fluid {
                     return [0.0; 2];
                 }
-                match form {
-                    PressureGradient::Ma2007 => {
-                        let g = ma.gradient(i, &p.p);
-                        [g[0] / rho0, g[1] / rho0]
-                    }
-                    _ => {
-                        let xi = p.pos[i];
-                        let pi = p.p[i];
-                        let mut a = [0.0; 2];
-                        for &j in nbrs.of(i) {
-                            let j = j as usize;
-                            let r = [xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]];
-                            let f = k.grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
-                            let w = match form {
-                                PressureGradient::SphSymmetric => p.mass[j] * (pi + p.p[j]) / (rho0 * rho0),
-                                _ => p.mass[j] / rho0 * (p.p[j] - pi) / rho0,
-                            };
-                            a[0] += w * f * r[0];
-                            a[1] += w * f * r[1];
-                        }
-                        a
-                    }
+                if form == PressureGradient::Ma2007 {
+                    let g = ma.gradient(i, &p.p);
+                    return [g[0] / rho0, g[1] / rho0];
                 }
+                let xi = p.pos[i];
+                let pi = p.p[i];
+                let mut a = [0.0; 2];
+                for &j in nbrs.of(i) {
+                    let j = j as usize;
+                    let r = [xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]];
+                    let f = k.grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
+                    let w = match form {
+                        PressureGradient::SphDifference => p.mass[j] / rho0 * (p.p[j] - pi) / rho0,
+                        _ => p.mass[j] * (pi + p.p[j]) / (rho0 * rho0),
+                    };
+                    a[0] += w * f * r[0];
+                    a[1] += w * f * r[1];
+                }
+                a
             };
             if sys.threads > 1 {
                 self.grad.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, o)| *o = grad_of(i));
