@@ -40,6 +40,9 @@ pub enum StepError {
     /// The linear solver failed.
     #[error("pressure solve failed at step {step}, t~ = {t_tilde:.4}: {reason}")]
     Solver { reason: String, step: u64, t_tilde: f64 },
+    /// The method cannot run on this system as configured (found in `prepare`, before any step).
+    #[error("cannot start: {reason}")]
+    Setup { reason: String },
 }
 
 /// One job's evolving state.

@@ -9,6 +9,7 @@ use crate::cases::dam_break::{DamBreak, DamBreakParams};
 use crate::cases::laplacian_patch::{LaplacianPatch, LaplacianPatchParams};
 use crate::cases::still_water::{StillWater, StillWaterParams};
 use crate::cases::Case;
+use crate::methods::isph_r::{IsphR, IsphRParams};
 use crate::methods::projection::{Projection, ProjectionParams};
 use crate::methods::wcsph::{Wcsph, WcsphParams};
 use crate::methods::Method;
@@ -21,7 +22,7 @@ pub fn is_static_case(name: &str) -> bool {
     name == "laplacian_patch"
 }
 /// Method names, as written in experiment files.
-pub const METHODS: &[&str] = &["wcsph", "isph", "cisph1", "cisph2"];
+pub const METHODS: &[&str] = &["wcsph", "isph", "cisph1", "cisph2", "isph_r"];
 
 /// A parameter that does not fit its type: the path inside the parameters and why.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,6 +89,7 @@ pub fn method_defaults(name: &str) -> Option<Mapping> {
     Some(match name {
         "wcsph" => to_mapping(&WcsphParams::default()),
         "isph" | "cisph1" | "cisph2" => to_mapping(&ProjectionParams::default()),
+        "isph_r" => to_mapping(&IsphRParams::default()),
         _ => return None,
     })
 }
@@ -97,6 +99,7 @@ pub fn resolve_method(name: &str, params: &Mapping) -> Result<Mapping, ParamErro
     match name {
         "wcsph" => resolve::<WcsphParams>(params).map(|r| r.1),
         "isph" | "cisph1" | "cisph2" => resolve::<ProjectionParams>(params).map(|r| r.1),
+        "isph_r" => resolve::<IsphRParams>(params).map(|r| r.1),
         _ => Err(ParamError { path: String::new(), message: format!("unknown method `{name}`") }),
     }
 }
@@ -108,6 +111,25 @@ pub fn make_method(name: &str, params: &Mapping) -> Result<Box<dyn Method>, Para
         "isph" => Box::new(Projection::isph(resolve(params)?.0)),
         "cisph1" => Box::new(Projection::cisph1(resolve(params)?.0)),
         "cisph2" => Box::new(Projection::cisph2(resolve(params)?.0)),
+        "isph_r" => Box::new(IsphR::new(resolve(params)?.0)),
         _ => return Err(ParamError { path: String::new(), message: format!("unknown method `{name}`") }),
     })
+}
+
+/// Check what a method needs of the case it runs on, from both resolved parameter sets, at plan time.
+/// On failure `path` lists the fields involved, comma-separated, the first the one to blame by default.
+pub fn check_method_on_case(
+    method: &str,
+    method_params: &Mapping,
+    case_params: &Mapping,
+) -> Result<(), ParamError> {
+    if method == "isph_r" {
+        let (p, _) = resolve::<IsphRParams>(method_params)?;
+        if let Some(h_over_s) = case_params.get("h_over_s").and_then(Value::as_f64) {
+            p.rankine
+                .check_support(2.0 * h_over_s)
+                .map_err(|message| ParamError { path: "h_over_s,rw_over_s,ri_factor".into(), message })?;
+        }
+    }
+    Ok(())
 }

@@ -724,6 +724,20 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
                 };
                 return Err(cx.err_value(&path, msg));
             }
+            // what the method needs of the case (ISPH_R: a neighbour radius that covers its stencil)
+            if !static_case {
+                registry::check_method_on_case(&m.name, &method_resolved, &case_resolved).map_err(|e| {
+                    let fields: Vec<&str> = e.path.split(',').collect();
+                    let path = if let Some(f) = fields.iter().find(|f| axes.iter().any(|a| a.0 == **f)) {
+                        value_path(f)
+                    } else if let Some(f) = fields.iter().find(|f| raw.case.params.contains_key(**f)) {
+                        format!("case.params.{f}")
+                    } else {
+                        "methods".into()
+                    };
+                    cx.err_value(&path, e.message)
+                })?;
+            }
             let Some(dt) = dt else {
                 return Err(cx.err(
                     &format!("methods"),

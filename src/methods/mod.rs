@@ -5,13 +5,14 @@
 //! `cisph2`, `isph_r`); its paper time step (§11) is `default_dt_tilde`, so no case
 //! branches on methods. Imports core only.
 
+pub mod isph_r;
 pub mod projection;
 pub mod wcsph;
 
 pub use crate::core::method::{Method, StepInfo};
 
 /// The names of the methods this build has.
-pub const METHOD_NAMES: &[&str] = &["wcsph", "isph", "cisph1", "cisph2"];
+pub const METHOD_NAMES: &[&str] = &["wcsph", "isph", "cisph1", "cisph2", "isph_r"];
 
 /// The paper's nondimensional time step for a method (§11), if it is known.
 pub fn default_dt_tilde(method: &str) -> Option<f64> {

@@ -111,19 +111,45 @@ impl<'a> RankineOperator<'a> {
 
     /// Append the Eq. (33) row A_IJ at i (dimensionless, diagonal first, exact zeros dropped); returns R_I.
     pub fn rankine_circle_row(&self, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
+        self.circle_row(i, None, out).0
+    }
+
+    /// Append the Eq. (33) row at i as [`Self::rankine_circle_row`] does and return (R_I, ⟨u^h·e_k⟩), the
+    /// circle mean of the normal component of the field `u` interpolated with the same shape functions
+    /// (units of u): the semi-analytical velocity integral of §6.2 is (R_I/2)·⟨u^h·e_k⟩.
+    pub fn rankine_row_and_normal_mean(
+        &self,
+        i: usize,
+        u: &[[f64; 2]],
+        out: &mut Vec<(u32, f64)>,
+    ) -> (f64, f64) {
+        self.circle_row(i, Some(u), out)
+    }
+
+    fn circle_row(&self, i: usize, u: Option<&[[f64; 2]]>, out: &mut Vec<(u32, f64)>) -> (f64, f64) {
         let start = out.len();
         out.extend(self.candidates(i).map(|j| (j, 0.0)));
         let r = self.radius(i);
         let xi = self.pos[i];
         let inv_n = 1.0 / self.opts.n_theta as f64;
+        let mut normal_mean = 0.0;
         for e in &self.dirs[..self.opts.n_theta] {
             let x = [xi[0] + r * e[0], xi[1] + r * e[1]];
-            let fit = self.opts.mls.for_each_shape(x, self.pos, self.candidates(i), |idx, _, phi| {
+            let mut un = 0.0;
+            let fit = self.opts.mls.for_each_shape(x, self.pos, self.candidates(i), |idx, j, phi| {
                 out[start + idx].1 += inv_n * phi;
+                if let Some(u) = u {
+                    let uj = u[j as usize];
+                    un += phi * (uj[0] * e[0] + uj[1] * e[1]);
+                }
             });
             if fit == MlsFit::Empty {
                 out[start].1 += inv_n;
+                if let Some(u) = u {
+                    un = u[i][0] * e[0] + u[i][1] * e[1];
+                }
             }
+            normal_mean += inv_n * un;
         }
         let centre_nodal = match self.opts.centre {
             CentreTerm::Nodal => true,
@@ -145,7 +171,7 @@ impl<'a> RankineOperator<'a> {
             }
         }
         out.truncate(w);
-        r
+        (r, normal_mean)
     }
 
     /// Append the row of the Laplacian estimator (4/R_I²) A_IJ at i (1/m², diagonal first).

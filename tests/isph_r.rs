@@ -1,0 +1,93 @@
+//! ISPH_R (docs/method.md §6) on the still tank, in the release profile: the hydrostatic exactness of
+//! §14.3 and the neighbour-radius check. Each test prints what it measured and says why its tolerance is
+//! what it is.
+
+use isphr::cases::still_water::{StillWater, StillWaterParams};
+use isphr::cases::tank::WallOffset;
+use isphr::cases::Case;
+use isphr::core::method::Method;
+use isphr::core::particles::Kind;
+use isphr::core::system::StepError;
+use isphr::methods::isph_r::{IsphR, IsphRParams};
+
+fn still_tank(particles: usize, h_over_s: f64) -> StillWater {
+    StillWater {
+        params: StillWaterParams {
+            particles,
+            h_over_s,
+            wall_offset: WallOffset::OnWall,
+            ..Default::default()
+        },
+    }
+}
+
+/// Largest |p − ρg(y_s − y)| / (ρ g d) over the particles with a pressure unknown and the free-surface
+/// particles after one ISPH_R solve at rest at the paper's dt~ = 0.008, y_s the height of the flagged top
+/// row at r* (as `hydrostatic_error` of tests/projection.rs for the other methods).
+fn hydrostatic_error(params: &str) -> (f64, usize) {
+    let case = still_tank(800, 1.8);
+    let setup = case.setup().unwrap();
+    let mut sys = setup.system(2);
+    let params: IsphRParams = serde_yaml::from_str(params).unwrap();
+    let mut m = IsphR::new(params);
+    m.prepare(&mut sys).unwrap();
+    let dt = 0.008 * setup.physics.t_ref();
+    let proj = m.projection_mut().expect("prepared");
+    proj.predict_and_solve(&mut sys, dt).unwrap();
+    let unknowns = proj.last_solve().unknowns;
+    let p = &sys.particles;
+    let (rho0, g, d) = (case.params.rho0, case.params.g, case.params.depth);
+    let tops: Vec<f64> = (0..p.len()).filter(|&i| p.free_surface[i]).map(|i| p.pos[i][1]).collect();
+    let ys = tops.iter().sum::<f64>() / tops.len() as f64;
+    assert!(tops.iter().all(|y| (y - ys).abs() < 1e-12), "the flagged particles are one flat row");
+    let mut worst: f64 = 0.0;
+    for i in 0..p.len() {
+        if p.kind[i] == Kind::Dummy {
+            continue;
+        }
+        if p.kind[i] == Kind::Wall && p.p[i] == 0.0 && p.pos[i][1] > ys + 2.0 * sys.kernel.h {
+            continue; // dry wall particle: no unknown
+        }
+        worst = worst.max((p.p[i] - rho0 * g * (ys - p.pos[i][1])).abs() / (rho0 * g * d));
+    }
+    (worst, unknowns)
+}
+
+/// §14.3: with α = 0 the ISPH_R rows (zero row sums, exact for linear p with either MLS basis, and a
+/// right-hand side that vanishes for the uniform u* = Δt g of the first step), Ma's wall rows (exact for
+/// linear p) and p = 0 on the flat surface row admit the hydrostatic solution exactly. Sparse LU, because
+/// exactness is algebraic; BiCGSTAB + ILU(0) at rtol 1e-8 is reported beside (its error is the tolerance).
+#[test]
+fn hydrostatic_single_solve() {
+    let (err_it, _) = hydrostatic_error("{alpha: 0.0, solver: bicgstab_ilu0}");
+    eprintln!("ISPH_R hydrostatic single solve, BiCGSTAB + ILU(0) at rtol 1e-8: {err_it:.3e}");
+    for extra in ["", ", mls_basis: quadratic", ", mls_weight: gaussian", ", n_theta: 4", ", ri_factor: 0.9"]
+    {
+        let (err, unknowns) = hydrostatic_error(&format!("{{alpha: 0.0, solver: sparse_lu{extra}}}"));
+        eprintln!(
+            "ISPH_R hydrostatic single solve{extra}: max |p − ρg(y_s − y)|/ρgd = {err:.3e} ({unknowns} unknowns)"
+        );
+        // round-off of an LU solve whose rows have ~40 entries of size O(1): 1e-8 is §14.3's bound
+        assert!(err < 1e-8, "{extra}: {err}");
+    }
+}
+
+/// The circle points and their MLS fits must lie inside the neighbour lists (radius 2h): r_w + c_R s ≤ 2h.
+/// With h = 1.3 s (2h = 2.6 s) and the default r_w = 2.5 s, c_R = 0.5 they do not, and `prepare` refuses.
+#[test]
+fn neighbour_radius_must_cover_the_stencil() {
+    let setup = still_tank(800, 1.3).setup().unwrap();
+    let mut sys = setup.system(1);
+    let mut m = IsphR::new(IsphRParams::default());
+    match m.prepare(&mut sys) {
+        Err(StepError::Setup { reason }) => {
+            eprintln!("{reason}");
+            assert!(reason.contains("2.5 + 0.5 = 3 exceeds 2h/s = 2.6"), "{reason}");
+        }
+        other => panic!("expected a setup error, got {other:?}"),
+    }
+    // r_w = 2.0 s fits (2.5 ≤ 2.6)
+    let params: IsphRParams = serde_yaml::from_str("{rw_over_s: 2.0}").unwrap();
+    let mut m = IsphR::new(params);
+    assert!(m.prepare(&mut sys).is_ok());
+}
