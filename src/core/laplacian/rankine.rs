@@ -2,7 +2,9 @@
 //! A_IJ = (1/N_θ) Σ_k Φ_J(x_k) − Φ_J(x_I), x_k = x_I + R_I e_k, θ_k = 2π(k−1)/N_θ, with MLS shape functions
 //! (§6.3, mls.rs) and the MLS centre term (nodal δ_IJ as a debug option); read as a Laplacian it is
 //! (4/R_I²)(⟨p^h⟩_circle − p^h(x_I)). R_I = c_R · min(d_min,I, s). MLS candidates: I and its included
-//! neighbours in the list, which must have been built with a radius ≥ r_w + c_R s.
+//! neighbours in the list, which must have been built with a radius ≥ r_w + c_R s. The row can also return
+//! the circle mean of the normal component of a vector field interpolated with the same shape functions,
+//! ⟨u^h·e_k⟩, from which ISPH_R forms its velocity term (R_I/2)⟨u*·n⟩ (§6.2).
 
 use crate::core::mls::{Mls, MlsFit};
 use crate::core::neighbours::NeighbourList;

@@ -1,0 +1,134 @@
+//! A dam-break A run (M = 800) step by step with ISPH_R or another projection method, printing the
+//! largest fluid speed and pressure, where they are, and the solver's work:
+//! `cargo run --release --example isphr_debug -- [isph_r|isph|cisph1|cisph2] '{alpha: 0.0}' DT_TILDE STEPS EVERY`.
+use isphr::cases::dam_break::{DamBreak, DamBreakParams};
+use isphr::cases::tank::WallOffset;
+use isphr::cases::Case;
+use isphr::core::particles::Kind;
+use isphr::experiment::registry;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let name = args.get(1).map(|s| s.as_str()).unwrap_or("isph_r");
+    let yaml = args.get(2).cloned().unwrap_or_else(|| "{alpha: 0.0}".into());
+    let dt_tilde: f64 = args.get(3).map(|s| s.parse().unwrap()).unwrap_or(0.008);
+    let nsteps: u64 = args.get(4).map(|s| s.parse().unwrap()).unwrap_or(120);
+    let every: u64 = args.get(5).map(|s| s.parse().unwrap()).unwrap_or(5);
+    let params: serde_yaml::Mapping = serde_yaml::from_str(&yaml).unwrap();
+    let resolved = registry::resolve_method(name, &params).unwrap();
+    let mut m = registry::make_method(name, &resolved).unwrap();
+    let case = DamBreak {
+        params: DamBreakParams { particles: 800, wall_offset: WallOffset::OnWall, ..Default::default() },
+    };
+    let setup = case.setup().unwrap();
+    let mut sys = setup.system(2);
+    m.prepare(&mut sys).unwrap();
+    let dt = dt_tilde * setup.physics.t_ref();
+    let rho_g_h = 1000.0 * 9.81 * 1.0;
+    for k in 1..=nsteps {
+        sys.step = k;
+        let r = m.step(&mut sys, dt);
+        sys.t = k as f64 * dt;
+        let p = &sys.particles;
+        let (mut umax, mut iu, mut pmax, mut ip, mut pmin, mut ipn) = (0.0, 0, f64::MIN, 0, f64::MAX, 0);
+        for i in 0..p.len() {
+            if p.kind[i] == Kind::Dummy {
+                continue;
+            }
+            if p.kind[i] == Kind::Fluid {
+                let v = p.vel[i][0].hypot(p.vel[i][1]);
+                if v > umax {
+                    (umax, iu) = (v, i);
+                }
+            }
+            if p.p[i] > pmax {
+                (pmax, ip) = (p.p[i], i);
+            }
+            if p.p[i] < pmin {
+                (pmin, ipn) = (p.p[i], i);
+            }
+        }
+        let fs = p.free_surface.iter().filter(|&&f| f).count();
+        let inner: Vec<f64> = (0..p.len())
+            .filter(|&i| p.kind[i] == Kind::Fluid && !p.free_surface[i])
+            .map(|i| p.rho[i])
+            .collect();
+        let rho_inner = inner.iter().sum::<f64>() / inner.len().max(1) as f64 / 1000.0;
+        if k % every == 0 || r.is_err() {
+            let s = r.as_ref().map(|x| (x.solver_iterations, x.residual));
+            println!(
+                "step {k} t~ {:.3}: {s:?} fs {fs} ρ*/ρ0 inner {rho_inner:.4} | max|u| {umax:.3} at {iu} ({:.3}, {:.3}) fs {} | p/ρgH max {:.3} at {ip} \
+                 {:?} ({:.3}, {:.3}) min {:.3} at {ipn} {:?} ({:.3}, {:.3})",
+                sys.t_tilde(),
+                p.pos[iu][0],
+                p.pos[iu][1],
+                p.free_surface[iu],
+                pmax / rho_g_h,
+                p.kind[ip],
+                p.pos[ip][0],
+                p.pos[ip][1],
+                pmin / rho_g_h,
+                p.kind[ipn],
+                p.pos[ipn][0],
+                p.pos[ipn][1],
+            );
+        }
+        if pmax > 5.0 * rho_g_h && std::env::var_os("SPIKE").is_some() {
+            // the first pressure spike: the particles within 3h of it
+            let c = p.pos[ip];
+            println!("spike at step {k}: particles within 3h of {ip} ({:?}):", p.kind[ip]);
+            for j in 0..p.len() {
+                let d = (p.pos[j][0] - c[0]).hypot(p.pos[j][1] - c[1]);
+                if d < 3.0 * sys.kernel.h && p.kind[j] != Kind::Dummy {
+                    println!(
+                        "  {j:5} {:?} ({:.4}, {:.4}) p/ρgH {:9.4} fs {} ρ*/ρ0 {:.3} u ({:.3}, {:.3})",
+                        p.kind[j],
+                        p.pos[j][0],
+                        p.pos[j][1],
+                        p.p[j] / rho_g_h,
+                        p.free_surface[j],
+                        p.rho[j] / 1000.0,
+                        p.vel[j][0],
+                        p.vel[j][1]
+                    );
+                }
+            }
+            break;
+        }
+        if let Err(e) = r.and_then(|_| sys.check(false)) {
+            println!("{e}");
+            // the ISPH_R rows at the state the failed step left (r*): any zero or non-finite one
+            if let Ok(rp) = serde_yaml::from_str::<isphr::methods::isph_r::IsphRParams>(&yaml) {
+                let include: Vec<bool> = p.kind.iter().map(|&k| k != Kind::Dummy).collect();
+                let op = isphr::core::laplacian::RankineOperator::new(
+                    &p.pos,
+                    &sys.nbrs,
+                    &include,
+                    sys.kernel.support(),
+                    rp.rankine.options(sys.s),
+                );
+                let mut row = Vec::new();
+                for i in 0..p.len() {
+                    if p.kind[i] != Kind::Fluid || p.free_surface[i] {
+                        continue;
+                    }
+                    row.clear();
+                    let r = op.rankine_circle_row(i, &mut row);
+                    let big = row.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
+                    let kept: Vec<_> = row.iter().filter(|e| !p.free_surface[e.0 as usize]).collect();
+                    if !(big > 1e-14) || !big.is_finite() || kept.iter().all(|e| e.1 == 0.0) {
+                        println!(
+                            "  row of {i} ({:.4}, {:.4}) R {r:.2e}: {} entries, {} kept, max |a| {big:.2e},                              neighbours {}",
+                            p.pos[i][0],
+                            p.pos[i][1],
+                            row.len(),
+                            kept.len(),
+                            sys.nbrs.of(i).len()
+                        );
+                    }
+                }
+            }
+            break;
+        }
+    }
+}

@@ -1,0 +1,22 @@
+# Dam break A (docs/method.md §12.1) with ISPH_R at the paper's dt~ = 0.008 (§11), M = 800, to t~ = 3.
+# alpha: 0 as for the other projection methods in dam_break_a.yaml (α = 0.1 diverges in this
+# reconstruction; docs/experiments.md). Add particles (1250 … 7200) and ri_factor (0.7, 0.9) for the
+# paper's convergence and R_I studies (Figs. 7–10).
+name: dam_break_a_isph_r
+description: dam break A, ISPH_R, M = 800, dt~ = 0.008, to t~ = 3
+case:
+  name: dam_break
+methods:
+  - {name: isph_r, params: {alpha: 0.0}}
+axes:
+  particles: [800]
+  ri_factor: [0.5]
+t_end: 3.0
+outputs:
+  interval: 0.008
+  snapshots: [1.0, 2.0, 3.0]
+figures:
+  - {kind: time_history, probe: x_front_over_l}
+  - {kind: time_history, probe: y_top_over_h}
+  - {kind: time_history, probe: p1}
+  - {kind: snapshot, time: 2.0}
