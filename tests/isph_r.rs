@@ -55,15 +55,17 @@ fn hydrostatic_error(params: &str) -> (f64, usize) {
 
 /// §14.3: with α = 0 the ISPH_R rows (zero row sums, exact for linear p with either MLS basis, and a
 /// right-hand side that vanishes for the uniform u* = Δt g of the first step), Ma's wall rows (exact for
-/// linear p) and p = 0 on the flat surface row admit the hydrostatic solution exactly. Sparse LU, because
-/// exactness is algebraic; BiCGSTAB + ILU(0) at rtol 1e-8 is reported beside (its error is the tolerance).
+/// linear p) and p = 0 on the flat surface row admit the hydrostatic solution exactly, with every wet wall on
+/// its Neumann row (`wall_surface: none`; the default p = 0 on the wall particles beside the surface is a
+/// boundary condition of its own). Sparse LU, because exactness is algebraic; BiCGSTAB + ILU(0) at the
+/// default rtol 1e-10 is reported beside (its error is the tolerance).
 #[test]
 fn hydrostatic_single_solve() {
-    let (err_it, _) = hydrostatic_error("{alpha: 0.0, solver: bicgstab_ilu0}");
-    eprintln!("ISPH_R hydrostatic single solve, BiCGSTAB + ILU(0) at rtol 1e-8: {err_it:.3e}");
+    let (err_it, _) = hydrostatic_error("{alpha: 0.0, solver: bicgstab_ilu0, wall_surface: none}");
+    eprintln!("ISPH_R hydrostatic single solve, BiCGSTAB + ILU(0) at rtol 1e-10: {err_it:.3e}");
     for extra in ["", ", mls_basis: quadratic", ", mls_weight: gaussian", ", n_theta: 4", ", ri_factor: 0.9"]
     {
-        let (err, unknowns) = hydrostatic_error(&format!("{{alpha: 0.0, solver: sparse_lu{extra}}}"));
+        let (err, unknowns) = hydrostatic_error(&format!("{{alpha: 0.0, solver: sparse_lu, wall_surface: none{extra}}}"));
         eprintln!(
             "ISPH_R hydrostatic single solve{extra}: max |p − ρg(y_s − y)|/ρgd = {err:.3e} ({unknowns} unknowns)"
         );
