@@ -321,6 +321,201 @@ impl CellGrid {
     }
 }
 
+/// Points binned into square cells of side radius/2 (a counting sort by cell, x fastest,
+/// stable in input order), for pair loops that sweep cells instead of reading neighbour lists.
+///
+/// A point's candidates are contiguous runs of sorted slots, one per cell row of the 5×5 block
+/// of cells around its cell: `forward_runs` gives the forward half of that block (the rest of
+/// its own cell row, then the two rows above), so that a sweep over every slot meets each
+/// unordered pair closer than the radius exactly once; `runs_around_cell` gives the whole block
+/// in a second set binned on the same grid (`same_grid`). Candidates farther than the radius are
+/// part of the runs; the caller's kernel, which vanishes there, discards them. Positions
+/// outside the grid are clamped into the border cells, which keeps the sweep exact.
+#[derive(Debug, Clone)]
+pub struct CellBins {
+    origin: [f64; 2],
+    cell: f64,
+    inv_cell: f64,
+    nx: usize,
+    ny: usize,
+    /// Start of each cell's run of slots, length nx·ny + 1.
+    cell_start: Vec<u32>,
+    counts: Vec<u32>,
+    /// Cell of each input point, and its column and row.
+    cell_of: Vec<u32>,
+    xy_of: Vec<[u32; 2]>,
+    /// Input index of each sorted slot.
+    order: Vec<u32>,
+    /// Cell column and row of each sorted slot.
+    slot_xy: Vec<[u32; 2]>,
+}
+
+impl CellBins {
+    /// Bins covering `[lo, hi]` for pairs closer than `radius` (cells of side radius/2).
+    pub fn new(lo: [f64; 2], hi: [f64; 2], radius: f64) -> Self {
+        assert!(radius > 0.0, "neighbour radius must be positive");
+        let cell = radius / 2.0;
+        let nx = (((hi[0] - lo[0]) / cell).floor() as usize + 1).max(1);
+        let ny = (((hi[1] - lo[1]) / cell).floor() as usize + 1).max(1);
+        Self {
+            origin: lo,
+            cell,
+            inv_cell: 1.0 / cell,
+            nx,
+            ny,
+            cell_start: vec![0; nx * ny + 1],
+            counts: vec![0; nx * ny],
+            cell_of: Vec::new(),
+            xy_of: Vec::new(),
+            order: Vec::new(),
+            slot_xy: Vec::new(),
+        }
+    }
+
+    /// Whether `other` has the same cells (so that its cell indices mean the same here).
+    pub fn same_grid(&self, other: &CellBins) -> bool {
+        self.origin == other.origin && self.cell == other.cell && self.nx == other.nx && self.ny == other.ny
+    }
+
+    /// Number of cells.
+    pub fn cells(&self) -> usize {
+        self.nx * self.ny
+    }
+
+    #[inline]
+    fn cell_xy(&self, p: [f64; 2]) -> [u32; 2] {
+        // floor of a non-negative value by truncation; `max` sends NaN to cell 0 (the
+        // divergence check reports it) and `as` saturates far outside
+        let cx = ((p[0] - self.origin[0]) * self.inv_cell).max(0.0) as usize;
+        let cy = ((p[1] - self.origin[1]) * self.inv_cell).max(0.0) as usize;
+        [cx.min(self.nx - 1) as u32, cy.min(self.ny - 1) as u32]
+    }
+
+    /// Bin the `n` points `pos(0)`, …, `pos(n − 1)`. Reuses its buffers: allocates only when
+    /// `n` grows past every earlier one.
+    pub fn bin(&mut self, n: usize, pos: impl Fn(usize) -> [f64; 2]) {
+        let mut xy_of = std::mem::take(&mut self.xy_of);
+        xy_of.clear();
+        xy_of.extend((0..n).map(|k| self.cell_xy(pos(k))));
+        self.xy_of = xy_of;
+        let nx = self.nx;
+        self.cell_of.clear();
+        self.cell_of.extend(self.xy_of.iter().map(|&[cx, cy]| cy * nx as u32 + cx));
+        self.counts.iter_mut().for_each(|c| *c = 0);
+        for &c in &self.cell_of {
+            self.counts[c as usize] += 1;
+        }
+        let mut acc = 0u32;
+        for (start, count) in self.cell_start.iter_mut().zip(self.counts.iter_mut()) {
+            *start = acc;
+            acc += *count;
+            // from here on `counts` is the next free slot of each cell
+            *count = *start;
+        }
+        self.cell_start[self.counts.len()] = acc;
+        self.order.resize(n, 0);
+        self.slot_xy.resize(n, [0; 2]);
+        for (k, (&c, &xy)) in self.cell_of.iter().zip(&self.xy_of).enumerate() {
+            let slot = self.counts[c as usize] as usize;
+            self.order[slot] = k as u32;
+            self.slot_xy[slot] = xy;
+            self.counts[c as usize] += 1;
+        }
+    }
+
+    /// Number of points binned.
+    pub fn len(&self) -> usize {
+        self.order.len()
+    }
+
+    /// True when no point is binned.
+    pub fn is_empty(&self) -> bool {
+        self.order.is_empty()
+    }
+
+    /// Input index of every sorted slot.
+    pub fn order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// Cell of sorted slot `k`.
+    #[inline]
+    pub fn slot_cell(&self, k: usize) -> usize {
+        let [cx, cy] = self.slot_xy[k];
+        cy as usize * self.nx + cx as usize
+    }
+
+    /// The slots of cell `c`, as a range.
+    #[inline]
+    pub fn cell_slots(&self, c: usize) -> (usize, usize) {
+        (self.cell_start[c] as usize, self.cell_start[c + 1] as usize)
+    }
+
+    /// Cell column and row of sorted slot `k`.
+    #[inline]
+    pub fn slot_xy(&self, k: usize) -> (usize, usize) {
+        let [cx, cy] = self.slot_xy[k];
+        (cx as usize, cy as usize)
+    }
+
+    /// The forward candidates of sorted slot `k`: the slots after `k` in its own cell row up
+    /// to two cells to the right, then two runs of five cells in the two rows above. Over all
+    /// slots these meet every unordered pair of cells within two cells of each other once.
+    #[inline]
+    pub fn forward_runs(&self, k: usize) -> [(usize, usize); 3] {
+        let (cx, cy) = self.slot_xy(k);
+        let x0 = cx.saturating_sub(2);
+        let x1 = (cx + 2).min(self.nx - 1);
+        let mut runs = [(0, 0); 3];
+        runs[0] = (k + 1, self.cell_start[cy * self.nx + x1 + 1] as usize);
+        for (r, yy) in runs[1..].iter_mut().zip(cy + 1..(cy + 3).min(self.ny)) {
+            *r = (
+                self.cell_start[yy * self.nx + x0] as usize,
+                self.cell_start[yy * self.nx + x1 + 1] as usize,
+            );
+        }
+        runs
+    }
+
+    /// One past the last slot that `forward_runs` reaches from any slot of cell `c`.
+    #[inline]
+    pub fn forward_extent(&self, c: usize) -> usize {
+        let (cx, cy) = (c % self.nx, c / self.nx);
+        let yy = (cy + 2).min(self.ny - 1);
+        self.cell_start[yy * self.nx + (cx + 2).min(self.nx - 1) + 1] as usize
+    }
+
+    /// The runs of this set's slots in the 5×5 block of cells around cell `c` (of a grid
+    /// with the same cells), one per cell row; rows outside the grid are empty.
+    #[inline]
+    pub fn runs_around_cell(&self, c: usize) -> [(usize, usize); 5] {
+        self.runs_around(c % self.nx, c / self.nx)
+    }
+
+    /// `runs_around_cell` for the cell in column `cx`, row `cy`.
+    #[inline]
+    pub fn runs_around(&self, cx: usize, cy: usize) -> [(usize, usize); 5] {
+        let x0 = cx.saturating_sub(2);
+        let x1 = (cx + 2).min(self.nx - 1);
+        let mut runs = [(0, 0); 5];
+        for (r, yy) in runs.iter_mut().zip(cy.saturating_sub(2)..(cy + 3).min(self.ny)) {
+            *r = (
+                self.cell_start[yy * self.nx + x0] as usize,
+                self.cell_start[yy * self.nx + x1 + 1] as usize,
+            );
+        }
+        runs
+    }
+
+    /// The slots that `runs_around_cell` can return for any cell in `[c0, c1]`, as a range.
+    pub fn slots_around_cells(&self, c0: usize, c1: usize) -> (usize, usize) {
+        let reach = 2 * self.nx + 2;
+        let lo = c0.saturating_sub(reach);
+        let hi = (c1 + reach).min(self.cells() - 1);
+        (self.cell_start[lo] as usize, self.cell_start[hi + 1] as usize)
+    }
+}
+
 #[inline]
 fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
     let dx = a[0] - b[0];
@@ -384,6 +579,93 @@ mod tests {
         pos.push([1.2, -0.1]);
         check(&pos, [0.0, 0.0], [1.0, 1.0], r, 1);
         check(&pos, [0.0, 0.0], [1.0, 1.0], r, 2);
+    }
+
+    /// Sweep every slot's forward runs and keep the pairs closer than `radius`.
+    fn half_sweep(bins: &CellBins, pos: &[[f64; 2]], radius: f64) -> Vec<(u32, u32)> {
+        let order = bins.order();
+        let mut pairs = Vec::new();
+        for k in 0..bins.len() {
+            let i = order[k];
+            for (a, b) in bins.forward_runs(k) {
+                assert!(b <= bins.forward_extent(bins.slot_cell(k)));
+                for &j in &order[a..b] {
+                    if dist2(pos[i as usize], pos[j as usize]) < radius * radius {
+                        pairs.push((i.min(j), i.max(j)));
+                    }
+                }
+            }
+        }
+        pairs
+    }
+
+    fn brute_pairs(pos: &[[f64; 2]], radius: f64) -> Vec<(u32, u32)> {
+        let oracle = brute_force(pos, radius);
+        let mut want: Vec<(u32, u32)> = (0..pos.len() as u32)
+            .flat_map(|i| oracle[i as usize].iter().filter(move |&&j| j > i).map(move |&j| (i, j)))
+            .collect();
+        want.sort_unstable();
+        want
+    }
+
+    #[test]
+    fn cell_bins_forward_sweep_meets_each_pair_once() {
+        let mut rng = SplitMix64::new(5);
+        for &(n, radius) in &[(50usize, 0.3), (400, 0.1), (1000, 0.05)] {
+            let pos: Vec<[f64; 2]> = (0..n).map(|_| [rng.next_f64(), rng.next_f64()]).collect();
+            let mut bins = CellBins::new([0.0, 0.0], [1.0, 1.0], radius);
+            bins.bin(n, |k| pos[k]);
+            let mut got = half_sweep(&bins, &pos, radius);
+            let len = got.len();
+            got.sort_unstable();
+            got.dedup();
+            assert_eq!(got.len(), len, "a pair was met twice");
+            assert_eq!(got, brute_pairs(&pos, radius));
+        }
+        // cell edges, corners, exactly r apart (excluded) and just closer, outside the grid
+        let r = 0.25;
+        let mut pos = Vec::new();
+        for i in 0..=8 {
+            for j in 0..=8 {
+                pos.push([i as f64 * 0.125, j as f64 * 0.125]);
+            }
+        }
+        pos.extend([[1.0, 1.0], [1.0 - 1e-12, 1.0], [0.0, 0.0], [0.0, r * (1.0 - 1e-12)]]);
+        pos.extend([[-0.3, 0.5], [1.4, -0.2], [1.2, -0.1]]);
+        let mut bins = CellBins::new([0.0, 0.0], [1.0, 1.0], r);
+        bins.bin(pos.len(), |k| pos[k]);
+        let mut got = half_sweep(&bins, &pos, r);
+        got.sort_unstable();
+        assert_eq!(got, brute_pairs(&pos, r));
+    }
+
+    #[test]
+    fn cell_bins_cross_runs_cover_a_second_set() {
+        let mut rng = SplitMix64::new(9);
+        let radius = 0.08;
+        let a: Vec<[f64; 2]> = (0..500).map(|_| [rng.next_f64() * 1.2 - 0.1, rng.next_f64()]).collect();
+        let b: Vec<[f64; 2]> = (0..300).map(|_| [rng.next_f64(), rng.next_f64() * 1.2 - 0.1]).collect();
+        let mut ba = CellBins::new([0.0, 0.0], [1.0, 1.0], radius);
+        let mut bb = CellBins::new([0.0, 0.0], [1.0, 1.0], radius);
+        assert!(ba.same_grid(&bb));
+        ba.bin(a.len(), |k| a[k]);
+        bb.bin(b.len(), |k| b[k]);
+        for k in 0..ba.len() {
+            let i = ba.order()[k] as usize;
+            let c = ba.slot_cell(k);
+            let (lo, hi) = bb.slots_around_cells(c, c);
+            let mut got: Vec<u32> = Vec::new();
+            for (s, e) in bb.runs_around_cell(c) {
+                assert!(s >= e || (s >= lo && e <= hi));
+                got.extend(
+                    bb.order()[s..e].iter().filter(|&&j| dist2(a[i], b[j as usize]) < radius * radius),
+                );
+            }
+            got.sort_unstable();
+            let want: Vec<u32> =
+                (0..b.len() as u32).filter(|&j| dist2(a[i], b[j as usize]) < radius * radius).collect();
+            assert_eq!(got, want, "point {i} at {:?}", a[i]);
+        }
     }
 
     #[test]

@@ -60,8 +60,12 @@ pub struct System {
     pub step: u64,
     /// Box that fluid particles must stay inside (m): the tank with its wall layers.
     pub domain: ([f64; 2], [f64; 2]),
-    /// Neighbours within 2h at the last rebuild.
+    /// Neighbours within 2h at the last rebuild (`update_neighbours`). Methods that sweep
+    /// cells themselves (WCSPH) leave it as it was built at creation.
     pub nbrs: NeighbourList,
+    /// Ordered neighbour entries found by every search so far (`update_neighbours` and the
+    /// methods' own sweeps), for the neighbour-pairs-per-second figure.
+    pub neighbour_entries: u64,
     /// The cell grid (cell side 2h) behind `nbrs`.
     pub grid: CellGrid,
     /// Threads a method may use inside a step (1 = serial).
@@ -94,6 +98,7 @@ impl System {
             step: 0,
             domain,
             nbrs: NeighbourList::default(),
+            neighbour_entries: 0,
             grid,
             threads: threads.max(1),
         };
@@ -110,6 +115,7 @@ impl System {
     pub fn update_neighbours(&mut self) {
         let r = self.kernel.support();
         self.grid.build(&self.particles.pos, r, &mut self.nbrs);
+        self.neighbour_entries += self.nbrs.total() as u64;
     }
 
     /// Stop on NaN or infinite values, fluid outside the domain, or density outside

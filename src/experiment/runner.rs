@@ -155,12 +155,13 @@ fn execute_inner(
     let probes = setup.probes.clone();
     let mut run = |record: &mut JobRecord| {
         let mut sys = setup.system(threads);
+        let entries0 = sys.neighbour_entries;
         let cpu0 = cpu_of_pool(threads);
         let mut progress_fn = |k: u64, t: f64| progress(k, t);
         let out = time_loop::run(&mut sys, method.as_mut(), &probes, &ctl, &mut progress_fn);
         record.cpu_s = cpu_of_pool(threads) - cpu0;
         record.neighbour_pairs_per_s_millions = if out.totals.wall > 0.0 {
-            sys.nbrs.total() as f64 * out.steps as f64 / out.totals.wall / 1e6
+            (sys.neighbour_entries - entries0) as f64 / out.totals.wall / 1e6
         } else {
             0.0
         };

@@ -12,10 +12,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Method, StepInfo};
-use crate::core::kernel::CubicSpline;
-use crate::core::neighbours::NeighbourList;
+use crate::core::neighbours::CellBins;
 use crate::core::particles::Kind;
 use crate::core::system::{StepError, System};
+
+mod simd;
+use simd::F64x4;
 
 /// WCSPH parameters; defaults are docs/method.md §3 and §11.1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -63,7 +65,8 @@ impl WcsphParams {
 /// Tait pressure p = B[(ρ/ρ0)^γ − 1], B = c0²ρ0/γ (Pa).
 #[inline]
 pub fn tait_pressure(rho: f64, rho0: f64, b: f64, gamma: f64) -> f64 {
-    let x = rho / rho0;
+    // times 1/ρ0, which a loop over particles computes once
+    let x = rho * (1.0 / rho0);
     // γ = 7 is the common case: x^7 by multiplication is much cheaper than powf
     let xg = if gamma == 7.0 {
         let x2 = x * x;
@@ -79,23 +82,150 @@ pub fn tait_density(p: f64, rho0: f64, b: f64, gamma: f64) -> f64 {
     rho0 * (1.0 + p / b).powf(1.0 / gamma)
 }
 
+/// Massless slots far away after the last particle of each set, so that the last vector of a
+/// run may read (and add zero) past its end: at least the widest vector's lanes.
+const PAD: usize = 8;
+/// Fixed blocks of the fluid sweep, each with its own accumulators, reduced in block order: the
+/// numbers do not depend on the thread count.
+const BLOCKS: usize = 16;
+/// Position of the padding slots (m): farther than any support, still finite when squared.
+const FAR: f64 = 1.0e10;
+
+/// The columns the pair loop reads, in cell-sorted order, `PAD` padding slots at the end.
+#[derive(Debug, Clone, Default)]
+struct Cols {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    rho: Vec<f64>,
+    /// p/ρ²
+    por2: Vec<f64>,
+    mass: Vec<f64>,
+}
+
+impl Cols {
+    /// `n` slots and the padding (far away, at rest, massless, at ρ0).
+    fn reset(&mut self, n: usize, rho0: f64) {
+        for (v, pad) in [
+            (&mut self.x, FAR),
+            (&mut self.y, FAR),
+            (&mut self.u, 0.0),
+            (&mut self.v, 0.0),
+            (&mut self.rho, rho0),
+            (&mut self.por2, 0.0),
+            (&mut self.mass, 0.0),
+        ] {
+            v.clear();
+            v.resize(n + PAD, pad);
+        }
+    }
+
+    fn view(&self) -> ColsRef<'_> {
+        ColsRef {
+            x: &self.x,
+            y: &self.y,
+            u: &self.u,
+            v: &self.v,
+            rho: &self.rho,
+            por2: &self.por2,
+            mass: &self.mass,
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct ColsRef<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    u: &'a [f64],
+    v: &'a [f64],
+    rho: &'a [f64],
+    por2: &'a [f64],
+    mass: &'a [f64],
+}
+
+/// One block of fluid slots `[a, e)` and the accumulator windows it writes: fluid slots
+/// `[a, wend)` at `off` in the fluid buffers, boundary slots `[ba, be)` at `boff`.
+#[derive(Debug, Clone, Copy, Default)]
+struct Block {
+    a: usize,
+    e: usize,
+    wend: usize,
+    off: usize,
+    ba: usize,
+    be: usize,
+    boff: usize,
+    /// First block whose fluid window reaches slot `a`.
+    first: usize,
+}
+
+/// The constants of the pair terms.
+#[derive(Debug, Clone, Copy)]
+struct PairConsts {
+    h: f64,
+    inv_h: f64,
+    /// α_d / 6
+    alpha6: f64,
+    /// α_d / h²
+    cf: f64,
+    eta2: f64,
+    /// α_Π c0
+    av_a: f64,
+    av_beta: f64,
+    /// (2h)²
+    r2_max: f64,
+    /// (10⁻¹² h)²: the smallest r² the pair terms see
+    r2_min: f64,
+}
+
 /// WCSPH with its scratch arrays, sized once in `prepare`.
+///
+/// The method keeps its own copy of the state in cell-sorted order: fluid particles are binned
+/// again at every step (`CellBins`, cells of h), wall and dummy particles, which never move,
+/// once. The pair loop sweeps cells, not neighbour lists: each fluid–fluid pair is met once
+/// (forward half of the 5×5 cell block) and its terms are added to both particles, the
+/// neighbour's side with contiguous vector loads and stores; each fluid–boundary pair is met from
+/// the fluid side; the boundary–boundary part of the boundary continuity equation, fixed while
+/// the boundary neither moves nor changes velocity, is summed once. Results go back to
+/// `sys.particles` at the end of each step; `sys.nbrs` is not used.
 pub struct Wcsph {
     params: WcsphParams,
     c0: f64,
     b: f64,
-    // state at t^n
-    pos0: Vec<[f64; 2]>,
-    vel0: Vec<[f64; 2]>,
-    rho0_n: Vec<f64>,
-    // rates
-    dvel: Vec<[f64; 2]>,
-    drho: Vec<f64>,
-    dpos: Vec<[f64; 2]>,
-    p_over_rho2: Vec<f64>,
-    fluid_mask: Vec<f64>,
-    packed: Vec<PairData>,
-    avx2: bool,
+    simd: Simd,
+    /// Fluid particles (indices into `sys.particles`) in storage order: the binning input.
+    fluid_idx: Vec<u32>,
+    /// Slot of every particle of `sys.particles` in its sorted set (fluid or boundary).
+    slot_of: Vec<u32>,
+    fbins: Option<CellBins>,
+    bbins: Option<CellBins>,
+    // fluid, in this step's sorted order
+    fl: Cols,
+    forig: Vec<u32>,
+    x0: Vec<f64>,
+    y0: Vec<f64>,
+    u0: Vec<f64>,
+    v0: Vec<f64>,
+    rho_n: Vec<f64>,
+    fp: Vec<f64>,
+    // boundary, in its fixed sorted order
+    bd: Cols,
+    borig: Vec<u32>,
+    b_rho_n: Vec<f64>,
+    b_drho: Vec<f64>,
+    b_drho_fixed: Vec<f64>,
+    bp: Vec<f64>,
+    /// Ordered boundary–boundary neighbour entries (fixed).
+    b_entries: u64,
+    /// Cells with boundary particles in their 5×5 block.
+    near_boundary: Vec<bool>,
+    // accumulators: ax, ay, dρ, XSPH x, XSPH y of the fluid; dρ of the boundary
+    acc: [Vec<f64>; 5],
+    /// The fluid rates summed from the block windows (ax, ay, dρ, XSPH x, XSPH y).
+    rates: [Vec<f64>; 5],
+    bacc: Vec<f64>,
+    blocks: [Block; BLOCKS],
 }
 
 impl Wcsph {
@@ -105,17 +235,47 @@ impl Wcsph {
             params,
             c0: 0.0,
             b: 0.0,
-            pos0: Vec::new(),
-            vel0: Vec::new(),
-            rho0_n: Vec::new(),
-            dvel: Vec::new(),
-            drho: Vec::new(),
-            dpos: Vec::new(),
-            p_over_rho2: Vec::new(),
-            fluid_mask: Vec::new(),
-            packed: Vec::new(),
-            avx2: has_avx2_fma() && std::env::var_os("ISPHR_NO_AVX2").is_none(),
+            simd: Simd::detect(),
+            fluid_idx: Vec::new(),
+            slot_of: Vec::new(),
+            fbins: None,
+            bbins: None,
+            fl: Cols::default(),
+            forig: Vec::new(),
+            x0: Vec::new(),
+            y0: Vec::new(),
+            u0: Vec::new(),
+            v0: Vec::new(),
+            rho_n: Vec::new(),
+            fp: Vec::new(),
+            bd: Cols::default(),
+            borig: Vec::new(),
+            b_rho_n: Vec::new(),
+            b_drho: Vec::new(),
+            b_drho_fixed: Vec::new(),
+            bp: Vec::new(),
+            b_entries: 0,
+            near_boundary: Vec::new(),
+            acc: Default::default(),
+            rates: Default::default(),
+            bacc: Vec::new(),
+            blocks: [Block::default(); BLOCKS],
         }
+    }
+
+    /// Run the pair loop's build `simd` (the default is `Simd::detect()`).
+    ///
+    /// # Panics
+    /// If this processor cannot run it.
+    pub fn with_simd(mut self, simd: Simd) -> Self {
+        assert!(simd.available(), "this processor cannot run the {simd:?} pair loop");
+        self.simd = simd;
+        self
+    }
+
+    /// The build of the pair loop in use.
+    pub fn simd(&self) -> Simd {
+        self.simd
     }
 
     /// Sound speed in use (m/s), after `prepare`.
@@ -123,276 +283,787 @@ impl Wcsph {
         self.c0
     }
 
-    /// Set ρ, u, x to `(ρ, u, x)^n + factor · rates` (factor 0 keeps the state), then clamp
-    /// the boundary densities, update the Tait pressure and pack the pair-loop data: one
-    /// fused pass over the particles, parallel when the system has threads.
-    fn advance(&mut self, sys: &mut System, factor: f64) {
+    fn consts(&self, sys: &System) -> PairConsts {
+        let k = sys.kernel;
+        let h = k.h;
+        PairConsts {
+            h,
+            inv_h: 1.0 / h,
+            alpha6: k.alpha_d() / 6.0,
+            cf: k.alpha_d() / (h * h),
+            eta2: self.params.eta2_over_h2 * h * h,
+            av_a: self.params.av_alpha * self.c0,
+            av_beta: self.params.av_beta,
+            r2_max: k.support() * k.support(),
+            r2_min: (1e-12 * h) * (1e-12 * h),
+        }
+    }
+
+    /// Bin and copy the boundary particles (wall and dummy), and sum the fixed
+    /// boundary–boundary part of their continuity equation.
+    fn setup_boundary(&mut self, sys: &System) {
+        let p = &sys.particles;
+        let bbins = self.bbins.as_mut().expect("prepared");
+        let bidx: Vec<u32> = (0..p.len() as u32).filter(|&i| p.kind[i as usize] != Kind::Fluid).collect();
+        let nb = bidx.len();
+        bbins.bin(nb, |k| p.pos[bidx[k] as usize]);
+        self.borig.clear();
+        self.borig.extend(bbins.order().iter().map(|&k| bidx[k as usize]));
+        self.bd.reset(nb, sys.physics.rho0);
+        for (k, &i) in self.borig.iter().enumerate() {
+            let i = i as usize;
+            self.slot_of[i] = k as u32;
+            self.bd.x[k] = p.pos[i][0];
+            self.bd.y[k] = p.pos[i][1];
+            self.bd.u[k] = p.vel[i][0];
+            self.bd.v[k] = p.vel[i][1];
+            self.bd.mass[k] = p.mass[i];
+        }
+        for v in [&mut self.b_rho_n, &mut self.b_drho, &mut self.b_drho_fixed, &mut self.bp] {
+            v.clear();
+            v.resize(nb, 0.0);
+        }
+        let r2_max = sys.kernel.support().powi(2);
+        let mut entries = 0u64;
+        for k in 0..nb {
+            let mut drho = 0.0;
+            for (a, e) in bbins.runs_around_cell(bbins.slot_cell(k)) {
+                for j in a..e {
+                    let rx = self.bd.x[k] - self.bd.x[j];
+                    let ry = self.bd.y[k] - self.bd.y[j];
+                    let r2 = rx * rx + ry * ry;
+                    if j == k || r2 >= r2_max {
+                        continue;
+                    }
+                    entries += 1;
+                    let (_, f) = sys.kernel.w_and_grad_factor(r2.sqrt());
+                    let ur = (self.bd.u[k] - self.bd.u[j]) * rx + (self.bd.v[k] - self.bd.v[j]) * ry;
+                    drho += self.bd.mass[j] * f * ur;
+                }
+            }
+            self.b_drho_fixed[k] = drho;
+        }
+        self.b_entries = entries;
+        self.near_boundary.clear();
+        self.near_boundary
+            .extend((0..bbins.cells()).map(|c| bbins.runs_around_cell(c).iter().any(|r| r.1 > r.0)));
+        self.bacc.clear();
+        self.bacc.resize(BLOCKS * (nb + PAD), 0.0);
+    }
+
+    /// Whether the boundary particles are where and as fast as `setup_boundary` saw them.
+    fn boundary_unchanged(&self, sys: &System) -> bool {
+        let p = &sys.particles;
+        self.borig.iter().enumerate().all(|(k, &i)| {
+            let i = i as usize;
+            p.pos[i] == [self.bd.x[k], self.bd.y[k]] && p.vel[i] == [self.bd.u[k], self.bd.v[k]]
+        })
+    }
+
+    /// Bin the fluid at the current positions, copy the state into sorted order (current and
+    /// t^n), and lay out the blocks and their accumulator windows.
+    fn gather(&mut self, sys: &System) {
+        let (rho0, b, gamma) = (sys.physics.rho0, self.b, self.params.gamma);
+        let p = &sys.particles;
+        let fbins = self.fbins.as_mut().expect("prepared");
+        let fidx = &self.fluid_idx;
+        let nf = fidx.len();
+        fbins.bin(nf, |k| p.pos[fidx[k] as usize]);
+        for (s, &k) in fbins.order().iter().enumerate() {
+            let i = fidx[k as usize] as usize;
+            self.forig[s] = i as u32;
+            self.slot_of[i] = s as u32;
+            let r = p.rho[i];
+            self.fl.x[s] = p.pos[i][0];
+            self.fl.y[s] = p.pos[i][1];
+            self.fl.u[s] = p.vel[i][0];
+            self.fl.v[s] = p.vel[i][1];
+            self.fl.rho[s] = r;
+            self.fl.por2[s] = tait_pressure(r, rho0, b, gamma) / (r * r);
+            self.fl.mass[s] = p.mass[i];
+        }
+        self.x0.copy_from_slice(&self.fl.x[..nf]);
+        self.y0.copy_from_slice(&self.fl.y[..nf]);
+        self.u0.copy_from_slice(&self.fl.u[..nf]);
+        self.v0.copy_from_slice(&self.fl.v[..nf]);
+        self.rho_n.copy_from_slice(&self.fl.rho[..nf]);
+        for (k, &i) in self.borig.iter().enumerate() {
+            let r = p.rho[i as usize];
+            self.bd.rho[k] = r;
+            self.bd.por2[k] = tait_pressure(r, rho0, b, gamma) / (r * r);
+            self.b_rho_n[k] = r;
+        }
+        // blocks of equal particle count; windows reach as far as the block's sweep writes
+        let bbins = self.bbins.as_ref().expect("prepared");
+        let nb = self.borig.len();
+        let (mut off, mut boff) = (0, 0);
+        for bi in 0..BLOCKS {
+            let (a, e) = (bi * nf / BLOCKS, (bi + 1) * nf / BLOCKS);
+            let blk = &mut self.blocks[bi];
+            *blk = Block { a, e, wend: a, off, ba: 0, be: 0, boff, first: bi };
+            if e > a {
+                let (c0, c1) = (fbins.slot_cell(a), fbins.slot_cell(e - 1));
+                blk.wend = (fbins.forward_extent(c1) + PAD).min(nf + PAD);
+                let (ba, be) = bbins.slots_around_cells(c0, c1);
+                blk.ba = ba;
+                blk.be = (be + PAD).min(nb + PAD);
+            }
+            off += blk.wend - blk.a;
+            boff += blk.be - blk.ba;
+        }
+        for bi in 0..BLOCKS {
+            let a = self.blocks[bi].a;
+            self.blocks[bi].first = (0..bi).find(|&c| self.blocks[c].wend > a).unwrap_or(bi);
+        }
+    }
+
+    /// Sweep every block's pairs into its windows; returns the ordered neighbour entries
+    /// (pairs closer than 2h, counted both ways).
+    fn rates(&mut self, sys: &System) -> u64 {
+        let sweep = Sweep {
+            k: self.consts(sys),
+            f: self.fl.view(),
+            b: self.bd.view(),
+            fbins: self.fbins.as_ref().expect("prepared"),
+            bbins: self.bbins.as_ref().expect("prepared"),
+            near_boundary: &self.near_boundary,
+            simd: self.simd,
+        };
+        let blocks = &self.blocks;
+        let [a0, a1, a2, a3, a4] = &mut self.acc;
+        let lens: [usize; BLOCKS] = std::array::from_fn(|b| blocks[b].wend - blocks[b].a);
+        let blens: [usize; BLOCKS] = std::array::from_fn(|b| blocks[b].be - blocks[b].ba);
+        let mut w0 = split_blocks(a0, &lens).into_iter();
+        let mut w1 = split_blocks(a1, &lens).into_iter();
+        let mut w2 = split_blocks(a2, &lens).into_iter();
+        let mut w3 = split_blocks(a3, &lens).into_iter();
+        let mut w4 = split_blocks(a4, &lens).into_iter();
+        let mut wb = split_blocks(&mut self.bacc, &blens).into_iter();
+        let mut outs: [BlockOut; BLOCKS] = std::array::from_fn(|_| BlockOut {
+            acc: [
+                w0.next().unwrap(),
+                w1.next().unwrap(),
+                w2.next().unwrap(),
+                w3.next().unwrap(),
+                w4.next().unwrap(),
+            ],
+            bacc: wb.next().unwrap(),
+            entries: 0.0,
+        });
+        if sys.threads > 1 {
+            outs.par_iter_mut().enumerate().for_each(|(b, o)| sweep.block(&blocks[b], o));
+        } else {
+            for (b, o) in outs.iter_mut().enumerate() {
+                sweep.block(&blocks[b], o);
+            }
+        }
+        outs.iter().map(|o| o.entries).sum::<f64>() as u64
+    }
+
+    /// Set ρ, u, x to `(ρ, u, x)^n + factor · rates` from the block windows, clamp the
+    /// boundary densities and update the Tait pressure; `write_back` copies the state to
+    /// `sys.particles`.
+    fn advance(&mut self, sys: &mut System, factor: f64, write_back: bool) {
         let (rho0, b, gamma) = (sys.physics.rho0, self.b, self.params.gamma);
         let clamp = self.params.clamp_boundary_density;
-        let p = &mut sys.particles;
-        let (kind, mass) = (&p.kind, &p.mass);
-        let (rho_n, vel_n, pos_n) = (&self.rho0_n, &self.vel0, &self.pos0);
-        let (drho, dvel, dpos, fluid) = (&self.drho, &self.dvel, &self.dpos, &self.fluid_mask);
-        let one = |i: usize,
-                   rho: &mut f64,
-                   vel: &mut [f64; 2],
-                   pos: &mut [f64; 2],
-                   pres: &mut f64,
-                   por2: &mut f64,
-                   d: &mut PairData| {
-            let mut r = rho_n[i] + factor * drho[i];
-            if kind[i] == Kind::Fluid {
-                for a in 0..2 {
-                    vel[a] = vel_n[i][a] + factor * dvel[i][a];
-                    pos[a] = pos_n[i][a] + factor * dpos[i][a];
+        let g = sys.body_force.at(sys.t);
+        let nb = self.borig.len();
+        // boundary: fixed part, then the windows in block order
+        self.b_drho.copy_from_slice(&self.b_drho_fixed);
+        for blk in &self.blocks {
+            let w = &self.bacc[blk.boff..blk.boff + blk.be - blk.ba];
+            let end = blk.be.min(nb);
+            if end > blk.ba {
+                for (d, &x) in self.b_drho[blk.ba..end].iter_mut().zip(w) {
+                    *d += x;
                 }
-            } else if clamp && r < rho0 {
+            }
+        }
+        for k in 0..nb {
+            let mut r = self.b_rho_n[k] + factor * self.b_drho[k];
+            if clamp && r < rho0 {
                 r = rho0;
             }
-            *rho = r;
-            *pres = tait_pressure(r, rho0, b, gamma);
-            *por2 = *pres / (r * r);
-            *d = PairData { x: *pos, u: *vel, rho: r, p_over_rho2: *por2, mass: mass[i], fluid: fluid[i] };
-        };
-        let it = p
-            .rho
-            .par_iter_mut()
-            .zip(p.vel.par_iter_mut())
-            .zip(p.pos.par_iter_mut())
-            .zip(p.p.par_iter_mut())
-            .zip(self.p_over_rho2.par_iter_mut())
-            .zip(self.packed.par_iter_mut())
-            .enumerate();
-        if sys.threads > 1 {
-            it.with_min_len(512)
-                .for_each(|(i, (((((rho, vel), pos), pres), por2), d))| one(i, rho, vel, pos, pres, por2, d));
-        } else {
-            let it = p
-                .rho
-                .iter_mut()
-                .zip(p.vel.iter_mut())
-                .zip(p.pos.iter_mut())
-                .zip(p.p.iter_mut())
-                .zip(self.p_over_rho2.iter_mut())
-                .zip(self.packed.iter_mut())
-                .enumerate();
-            for (i, (((((rho, vel), pos), pres), por2), d)) in it {
-                one(i, rho, vel, pos, pres, por2, d);
+            let pr = tait_pressure(r, rho0, b, gamma);
+            self.bd.rho[k] = r;
+            self.bd.por2[k] = pr / (r * r);
+            self.bp[k] = pr;
+        }
+        // fluid, block by block
+        self.advance_fluid(sys, factor, g);
+        if write_back {
+            let (fl, bd, fp, bp, slot_of) = (&self.fl, &self.bd, &self.fp, &self.bp, &self.slot_of);
+            let p = &mut sys.particles;
+            let kind = &p.kind;
+            let one = |i: usize, pos: &mut [f64; 2], vel: &mut [f64; 2], rho: &mut f64, pres: &mut f64| {
+                let s = slot_of[i] as usize;
+                if kind[i] == Kind::Fluid {
+                    *pos = [fl.x[s], fl.y[s]];
+                    *vel = [fl.u[s], fl.v[s]];
+                    *rho = fl.rho[s];
+                    *pres = fp[s];
+                } else {
+                    *rho = bd.rho[s];
+                    *pres = bp[s];
+                }
+            };
+            let it = p.pos.iter_mut().zip(p.vel.iter_mut()).zip(p.rho.iter_mut()).zip(p.p.iter_mut());
+            if sys.threads > 1 {
+                p.pos
+                    .par_iter_mut()
+                    .zip(p.vel.par_iter_mut())
+                    .zip(p.rho.par_iter_mut())
+                    .zip(p.p.par_iter_mut())
+                    .enumerate()
+                    .with_min_len(1024)
+                    .for_each(|(i, (((pos, vel), rho), pres))| one(i, pos, vel, rho, pres));
+            } else {
+                for (i, (((pos, vel), rho), pres)) in it.enumerate() {
+                    one(i, pos, vel, rho, pres);
+                }
             }
         }
     }
 
-    /// Rates of change at the current particle state into `dvel`, `drho`, `dpos`.
-    fn rates(&mut self, sys: &System) {
-        let ctx = RateCtx {
-            data: &self.packed,
-            kind: &sys.particles.kind,
-            nbrs: &sys.nbrs,
-            kernel: sys.kernel,
-            eta2: self.params.eta2_over_h2 * sys.kernel.h * sys.kernel.h,
-            c0: self.c0,
-            av_alpha: self.params.av_alpha,
-            av_beta: self.params.av_beta,
-            xsph_eps: self.params.xsph_eps,
-            g: sys.body_force.at(sys.t),
-            avx2: self.avx2,
+    /// The fluid part of `advance`, block by block.
+    fn advance_fluid(&mut self, sys: &System, factor: f64, g: [f64; 2]) {
+        let (rho0, b, gamma) = (sys.physics.rho0, self.b, self.params.gamma);
+        let eps = self.params.xsph_eps;
+        let blocks = &self.blocks;
+        let acc = &self.acc;
+        let lens: [usize; BLOCKS] = std::array::from_fn(|bi| blocks[bi].e - blocks[bi].a);
+        let mut x = split_blocks(&mut self.fl.x, &lens).into_iter();
+        let mut y = split_blocks(&mut self.fl.y, &lens).into_iter();
+        let mut u = split_blocks(&mut self.fl.u, &lens).into_iter();
+        let mut v = split_blocks(&mut self.fl.v, &lens).into_iter();
+        let mut rho = split_blocks(&mut self.fl.rho, &lens).into_iter();
+        let mut por2 = split_blocks(&mut self.fl.por2, &lens).into_iter();
+        let mut pr = split_blocks(&mut self.fp, &lens).into_iter();
+        let mut parts: [[&mut [f64]; 7]; BLOCKS] = std::array::from_fn(|_| {
+            [
+                x.next().unwrap(),
+                y.next().unwrap(),
+                u.next().unwrap(),
+                v.next().unwrap(),
+                rho.next().unwrap(),
+                por2.next().unwrap(),
+                pr.next().unwrap(),
+            ]
+        });
+        let [q0, q1, q2, q3, q4] = &mut self.rates;
+        let mut r0 = split_blocks(q0, &lens).into_iter();
+        let mut r1 = split_blocks(q1, &lens).into_iter();
+        let mut r2 = split_blocks(q2, &lens).into_iter();
+        let mut r3 = split_blocks(q3, &lens).into_iter();
+        let mut r4 = split_blocks(q4, &lens).into_iter();
+        let mut rates: [[&mut [f64]; 5]; BLOCKS] = std::array::from_fn(|_| {
+            [
+                r0.next().unwrap(),
+                r1.next().unwrap(),
+                r2.next().unwrap(),
+                r3.next().unwrap(),
+                r4.next().unwrap(),
+            ]
+        });
+        let (x0, y0, u0, v0, rho_n) = (&self.x0, &self.y0, &self.u0, &self.v0, &self.rho_n);
+        let simd = self.simd;
+        let one_block = |bi: usize, part: &mut [&mut [f64]; 7], rates: &mut [&mut [f64]; 5]| {
+            let blk = &blocks[bi];
+            // the rates: every window that holds a slot of the block, in block order
+            for (q, rq) in rates.iter_mut().enumerate() {
+                rq.fill(0.0);
+                for w in &blocks[blk.first..=bi] {
+                    let len = w.wend.min(blk.e).saturating_sub(blk.a);
+                    let from = w.off + blk.a - w.a;
+                    for (r, a) in rq[..len].iter_mut().zip(&acc[q][from..from + len]) {
+                        *r += a;
+                    }
+                }
+            }
+            let [x, y, u, v, rho, por2, pr] = part;
+            let [ax, ay, drho, xsx, xsy] = rates;
+            let r = blk.a..blk.e;
+            let n_state = [&x0[r.clone()], &y0[r.clone()], &u0[r.clone()], &v0[r.clone()], &rho_n[r]];
+            let upd = Update { factor, g, eps, rho0, b, gamma };
+            let (state, rates, n_state) = ([x, y, u, v, rho, por2, pr], [&**ax, ay, drho, xsx, xsy], n_state);
+            #[cfg(target_arch = "x86_64")]
+            if simd != Simd::Portable {
+                // SAFETY: the processor has AVX2 (`simd` is Avx2 or Avx512 only where it does)
+                unsafe { upd.run_avx2(state, rates, n_state) };
+                return;
+            }
+            upd.run(state, rates, n_state);
         };
-        let n = sys.particles.len();
-        let out = self.dvel[..n].iter_mut().zip(self.drho[..n].iter_mut()).zip(self.dpos[..n].iter_mut());
         if sys.threads > 1 {
-            self.dvel[..n]
+            parts
                 .par_iter_mut()
-                .zip(self.drho[..n].par_iter_mut())
-                .zip(self.dpos[..n].par_iter_mut())
+                .zip(rates.par_iter_mut())
                 .enumerate()
-                .with_min_len(128)
-                .for_each(|(i, ((dv, dr), dx))| ctx.particle_rates(i, dv, dr, dx));
+                .for_each(|(bi, (p, r))| one_block(bi, p, r));
         } else {
-            for (i, ((dv, dr), dx)) in out.enumerate() {
-                ctx.particle_rates(i, dv, dr, dx);
+            for (bi, (p, r)) in parts.iter_mut().zip(rates.iter_mut()).enumerate() {
+                one_block(bi, p, r);
             }
         }
     }
 }
 
-/// Neighbours per block of the pair loop.
-const LANES: usize = 4;
-
-/// What the pair loop reads of a neighbour, packed into one cache line so that each
-/// neighbour costs one memory access instead of six.
-#[derive(Debug, Clone, Copy, Default)]
-#[repr(C, align(64))]
-struct PairData {
-    x: [f64; 2],
-    u: [f64; 2],
-    rho: f64,
-    /// p/ρ²
-    p_over_rho2: f64,
-    mass: f64,
-    /// 1 for fluid (XSPH sums over fluid only), 0 for wall and dummy.
-    fluid: f64,
-}
-
-/// Read-only inputs of the pair loop.
-struct RateCtx<'a> {
-    data: &'a [PairData],
-    kind: &'a [Kind],
-    nbrs: &'a NeighbourList,
-    kernel: CubicSpline,
-    eta2: f64,
-    c0: f64,
-    av_alpha: f64,
-    av_beta: f64,
-    xsph_eps: f64,
+/// The fluid update of `advance` for one block: (ρ, u, x) = (ρ, u, x)^n + factor · rates,
+/// then p and p/ρ².
+struct Update {
+    factor: f64,
     g: [f64; 2],
-    /// The processor has AVX2 and FMA.
-    avx2: bool,
+    eps: f64,
+    rho0: f64,
+    b: f64,
+    gamma: f64,
 }
 
-/// Whether this processor runs the AVX2 + FMA pair loop.
-fn has_avx2_fma() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-impl RateCtx<'_> {
-    /// One block of LANES neighbours of particle `me`, added into the lane accumulators
-    /// (ax, ay, dρ, XSPH x, XSPH y); each step is a loop over lanes on arrays, which vectorises.
-    /// `live[l]` = 0 masks a padding lane (its mass counts as zero).
+impl Update {
+    /// `state` = x, y, u, v, ρ, p/ρ², p; `rates` = ax, ay, dρ, XSPH x, XSPH y; `n` = x, y,
+    /// u, v, ρ at t^n; all of one length. Plain arithmetic (no fused multiply–adds), so the
+    /// AVX2 build gives the same numbers.
     #[inline(always)]
-    fn block(&self, me: &PairData, o: [&PairData; LANES], live: [f64; LANES], acc: &mut [[f64; LANES]; 5]) {
-        let neg = |v: f64| if v < 0.0 { v } else { 0.0 };
-        let pos = |v: f64| if v > 0.0 { v } else { 0.0 };
-        let h = self.kernel.h;
-        let (inv_h, alpha_d) = (1.0 / h, self.kernel.alpha_d());
-        let cf = alpha_d * inv_h * inv_h;
-        let av_a = self.av_alpha * self.c0;
-        let (xi, vi, rhoi, pi_over) = (me.x, me.u, me.rho, me.p_over_rho2);
-        let mut rx = [0.0; LANES];
-        let mut ry = [0.0; LANES];
-        let mut ux = [0.0; LANES];
-        let mut uy = [0.0; LANES];
-        let mut mj = [0.0; LANES];
-        let mut rho_sum = [0.0; LANES];
-        let mut por2 = [0.0; LANES];
-        let mut fl = [0.0; LANES];
-        for l in 0..LANES {
-            rx[l] = xi[0] - o[l].x[0];
-            ry[l] = xi[1] - o[l].x[1];
-            ux[l] = vi[0] - o[l].u[0];
-            uy[l] = vi[1] - o[l].u[1];
-            mj[l] = o[l].mass * live[l];
-            rho_sum[l] = rhoi + o[l].rho;
-            por2[l] = o[l].p_over_rho2;
-            fl[l] = o[l].fluid;
-        }
-        for l in 0..LANES {
-            let r2 = rx[l] * rx[l] + ry[l] * ry[l];
-            let r = r2.sqrt();
-            // cubic spline W and (∂W/∂r)/r, as CubicSpline::w_and_grad_factor
-            let q = r * inv_h;
-            let t2 = pos(2.0 - q);
-            let t1 = pos(1.0 - q);
-            let w = alpha_d * (t2 * t2 * t2 - 4.0 * t1 * t1 * t1) * (1.0 / 6.0);
-            let inner = -2.0 + 1.5 * q;
-            let outer = -0.5 * t2 * t2 / if q > 1e-300 { q } else { 1e-300 };
-            let f = cf * if q < 1.0 { inner } else { outer };
-            let ur = ux[l] * rx[l] + uy[l] * ry[l];
-            // one division for both 1/ρ̄ and 1/(r² + η²)
-            let d2 = r2 + self.eta2;
-            let inv = 1.0 / (d2 * rho_sum[l]);
-            let inv_rho_bar = 2.0 * d2 * inv;
-            let mu = h * neg(ur) * rho_sum[l] * inv;
-            let coef = pi_over + por2[l] + (-av_a * mu + self.av_beta * mu * mu) * inv_rho_bar;
-            let s = mj[l] * coef * f;
-            let wx = w * mj[l] * inv_rho_bar * fl[l];
-            acc[0][l] -= s * rx[l];
-            acc[1][l] -= s * ry[l];
-            acc[2][l] += mj[l] * f * ur;
-            acc[3][l] -= wx * ux[l];
-            acc[4][l] -= wx * uy[l];
+    fn run(&self, state: [&mut &mut [f64]; 7], rates: [&[f64]; 5], n: [&[f64]; 5]) {
+        let [x, y, u, v, rho, por2, pr] = state;
+        let len = x.len();
+        let (y, u, v, rho, por2, pr) =
+            (&mut y[..len], &mut u[..len], &mut v[..len], &mut rho[..len], &mut por2[..len], &mut pr[..len]);
+        let [ax, ay, drho, xsx, xsy] = rates.map(|r| &r[..len]);
+        let [x0, y0, u0, v0, rho_n] = n.map(|r| &r[..len]);
+        let Update { factor, g, eps, rho0, b, gamma } = *self;
+        // `tait_pressure`, with its γ = 7 branch taken out of the loop
+        if gamma == 7.0 {
+            for t in 0..len {
+                let dpx = u[t] + eps * xsx[t];
+                let dpy = v[t] + eps * xsy[t];
+                let rr = rho_n[t] + factor * drho[t];
+                u[t] = u0[t] + factor * (ax[t] + g[0]);
+                v[t] = v0[t] + factor * (ay[t] + g[1]);
+                x[t] = x0[t] + factor * dpx;
+                y[t] = y0[t] + factor * dpy;
+                let xr = rr * (1.0 / rho0);
+                let x2 = xr * xr;
+                let pp = b * (x2 * x2 * x2 * xr - 1.0);
+                rho[t] = rr;
+                por2[t] = pp / (rr * rr);
+                pr[t] = pp;
+            }
+        } else {
+            for t in 0..len {
+                let dpx = u[t] + eps * xsx[t];
+                let dpy = v[t] + eps * xsy[t];
+                let rr = rho_n[t] + factor * drho[t];
+                u[t] = u0[t] + factor * (ax[t] + g[0]);
+                v[t] = v0[t] + factor * (ay[t] + g[1]);
+                x[t] = x0[t] + factor * dpx;
+                y[t] = y0[t] + factor * dpy;
+                let pp = tait_pressure(rr, rho0, b, gamma);
+                rho[t] = rr;
+                por2[t] = pp / (rr * rr);
+                pr[t] = pp;
+            }
         }
     }
 
-    /// Eqs. (6), (7), (9) for particle i: the AVX2 + FMA build of the pair loop where the
-    /// processor has them (checked once per run), else the portable one. Both give the same
-    /// numbers up to the rounding of fused multiply–adds.
-    #[inline]
-    fn particle_rates(&self, i: usize, dv: &mut [f64; 2], dr: &mut f64, dx: &mut [f64; 2]) {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, state: [&mut &mut [f64]; 7], rates: [&[f64]; 5], n: [&[f64]; 5]) {
+        self.run(state, rates, n)
+    }
+}
+
+/// Split `v` into consecutive pieces of the given lengths (the rest is dropped).
+fn split_blocks<'a>(v: &'a mut [f64], lens: &[usize; BLOCKS]) -> [&'a mut [f64]; BLOCKS] {
+    let mut rest = v;
+    std::array::from_fn(|b| {
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(lens[b]);
+        rest = tail;
+        head
+    })
+}
+
+/// What one block of the sweep writes.
+struct BlockOut<'a> {
+    /// Fluid windows: ax, ay, dρ, XSPH x, XSPH y.
+    acc: [&'a mut [f64]; 5],
+    /// Boundary window: dρ.
+    bacc: &'a mut [f64],
+    /// Ordered neighbour entries met.
+    entries: f64,
+}
+
+/// Read-only inputs of the sweep.
+struct Sweep<'a> {
+    k: PairConsts,
+    f: ColsRef<'a>,
+    b: ColsRef<'a>,
+    fbins: &'a CellBins,
+    bbins: &'a CellBins,
+    /// Cells with boundary particles in their 5×5 block.
+    near_boundary: &'a [bool],
+    /// Which build of the pair loop runs.
+    simd: Simd,
+}
+
+/// The builds of the pair loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Simd {
+    /// Plain lane loops.
+    Portable,
+    /// AVX2 + FMA.
+    Avx2,
+    /// AVX-512F, 8 lanes.
+    Avx512,
+}
+
+impl Simd {
+    /// The best build this processor runs: `ISPHR_NO_AVX2=1` forces the portable one,
+    /// `ISPHR_NO_AVX512=1` the AVX2 one.
+    pub fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is true only where the processor reports AVX2 and FMA.
-            unsafe { self.particle_rates_avx2(i, dv, dr, dx) };
-            return;
+        {
+            let has = |f: bool, var: &str| f && std::env::var_os(var).is_none();
+            let avx2 = std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+            let avx512 = std::is_x86_feature_detected!("avx512f");
+            if has(avx2, "ISPHR_NO_AVX2") {
+                return if has(avx512, "ISPHR_NO_AVX512") { Simd::Avx512 } else { Simd::Avx2 };
+            }
         }
-        self.particle_rates_portable(i, dv, dr, dx)
+        Simd::Portable
+    }
+
+    /// Whether this processor can run `self`.
+    pub fn available(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2 = std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+            let avx512 = std::is_x86_feature_detected!("avx512f");
+            match self {
+                Simd::Portable => true,
+                Simd::Avx2 => avx2,
+                Simd::Avx512 => avx2 && avx512,
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self == Simd::Portable
+        }
+    }
+}
+
+/// The pair-term constants as vectors.
+#[derive(Clone, Copy)]
+struct VConsts<V> {
+    h: V,
+    inv_h: V,
+    alpha6: V,
+    cf: V,
+    eta2: V,
+    av_a: V,
+    av_beta: V,
+    r2_max: V,
+    zero: V,
+    one: V,
+    two: V,
+    four: V,
+    half: V,
+    three_halves: V,
+    r2_min: V,
+}
+
+impl<V: F64x4> VConsts<V> {
+    #[inline(always)]
+    fn new(k: &PairConsts) -> Self {
+        Self {
+            h: V::splat(k.h),
+            inv_h: V::splat(k.inv_h),
+            alpha6: V::splat(k.alpha6),
+            cf: V::splat(k.cf),
+            eta2: V::splat(k.eta2),
+            av_a: V::splat(k.av_a),
+            av_beta: V::splat(k.av_beta),
+            r2_max: V::splat(k.r2_max),
+            zero: V::splat(0.0),
+            one: V::splat(1.0),
+            two: V::splat(2.0),
+            four: V::splat(4.0),
+            half: V::splat(0.5),
+            three_halves: V::splat(1.5),
+            r2_min: V::splat(k.r2_min),
+        }
+    }
+}
+
+/// The fluid particle whose row the sweep is on, in every lane.
+#[derive(Clone, Copy)]
+struct Me<V> {
+    x: V,
+    y: V,
+    u: V,
+    v: V,
+    rho: V,
+    por2: V,
+    mass: V,
+}
+
+/// The pair terms shared by both particles of a pair, one lane per neighbour.
+struct Terms<V> {
+    rx: V,
+    ry: V,
+    ux: V,
+    uy: V,
+    /// (∂W/∂r)/r, zero in dead lanes
+    f: V,
+    /// u_ij · r_ij
+    ur: V,
+    /// p_i/ρi² + p_j/ρj² + Π_ij
+    coef: V,
+    /// 2/(ρi + ρj)
+    inv_rho_bar: V,
+    /// max(2 − q, 0) and max(1 − q, 0), for W
+    t2: V,
+    t1: V,
+    /// 1 in live lanes closer than 2h
+    hit: V,
+}
+
+/// Eqs. (6)–(9) for particle `me` and the four slots from `j` of `o`; `live` is 0 in lanes
+/// past the end of the run. One square root and one reciprocal give r, 1/r, 1/(r² + η²) and
+/// 1/(ρi + ρj).
+///
+/// # Safety
+/// `j + 4 <= ` the length of every column of `o`.
+#[inline(always)]
+unsafe fn terms<V: F64x4>(c: &VConsts<V>, me: &Me<V>, o: &ColsRef, j: usize, live: V) -> Terms<V> {
+    // SAFETY: the caller's contract
+    let (xj, yj, uj, vj, rhoj, por2j) = unsafe {
+        (
+            V::load(o.x, j),
+            V::load(o.y, j),
+            V::load(o.u, j),
+            V::load(o.v, j),
+            V::load(o.rho, j),
+            V::load(o.por2, j),
+        )
+    };
+    let rx = me.x - xj;
+    let ry = me.y - yj;
+    let ux = me.u - uj;
+    let uy = me.v - vj;
+    // r² is clamped before √ and 1/√: coincident particles stay finite (and take the inner
+    // branch of the kernel, which needs no 1/r)
+    let r2 = rx.mul_add(rx, ry * ry).max(c.r2_min);
+    let rs = me.rho + rhoj;
+    let d2 = r2 + c.eta2;
+    let (r, inv_r, inv_d2rs) = V::sqrt_recips(r2, d2 * rs);
+    let q = r * c.inv_h;
+    let inv_q = inv_r * c.h;
+    let t2 = (c.two - q).max(c.zero);
+    let t1 = (c.one - q).max(c.zero);
+    let inv_d2 = inv_d2rs * rs;
+    let inv_rs = inv_d2rs * d2;
+    let inner = q.mul_add(c.three_halves, c.zero - c.two);
+    let outer = c.zero - c.half * t2 * t2 * inv_q;
+    let f = c.cf * q.lt_select(c.one, inner, outer) * live;
+    let ur = ux.mul_add(rx, uy * ry);
+    let inv_rho_bar = inv_rs + inv_rs;
+    let mu = c.h * ur.min(c.zero) * inv_d2;
+    // Π_ij = (−α c0 μ + β μ²) / ρ̄
+    let pi = c.av_beta.mul_add(mu, c.zero - c.av_a) * mu * inv_rho_bar;
+    let coef = me.por2 + por2j + pi;
+    let hit = r2.lt_select(c.r2_max, live, c.zero);
+    Terms { rx, ry, ux, uy, f, ur, coef, inv_rho_bar, t2, t1, hit }
+}
+
+/// `o[jw..jw + 4] += m · v`.
+///
+/// # Safety
+/// `jw + 4 <= o.len()`.
+#[inline(always)]
+unsafe fn add_into<V: F64x4>(o: &mut [f64], jw: usize, m: V, v: V) {
+    // SAFETY: the caller's contract
+    unsafe { m.mul_add(v, V::load(o, jw)).store(o, jw) }
+}
+
+/// The lane accumulators of the particle whose row the sweep is on: ax, ay, dρ, XSPH x,
+/// XSPH y, and the neighbour entries met.
+#[derive(Clone, Copy)]
+struct Acc<V>([V; 6]);
+
+impl Sweep<'_> {
+    /// Sweep block `blk` into `out` (zeroed here): the AVX2 + FMA build where the processor
+    /// has them (checked once per run), else the portable one. Both give the same numbers up
+    /// to the rounding of fused multiply–adds.
+    fn block(&self, blk: &Block, out: &mut BlockOut) {
+        #[cfg(target_arch = "x86_64")]
+        match self.simd {
+            // SAFETY: `simd` is Avx512 / Avx2 only where the processor reports those features.
+            Simd::Avx512 => return unsafe { self.block_avx512(blk, out) },
+            Simd::Avx2 => return unsafe { self.block_avx2(blk, out) },
+            Simd::Portable => {}
+        }
+        self.block_with::<simd::Portable>(blk, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f")]
+    unsafe fn block_avx512(&self, blk: &Block, out: &mut BlockOut) {
+        self.block_with::<simd::Avx512>(blk, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn particle_rates_avx2(&self, i: usize, dv: &mut [f64; 2], dr: &mut f64, dx: &mut [f64; 2]) {
-        self.particle_rates_portable(i, dv, dr, dx)
+    unsafe fn block_avx2(&self, blk: &Block, out: &mut BlockOut) {
+        self.block_with::<simd::Avx2>(blk, out)
     }
 
-    /// Eqs. (6), (7), (9) for particle i, gathering over its neighbours. The pair terms are
-    /// written without data-dependent branches (the AV switch is min(u·r, 0)).
     #[inline(always)]
-    fn particle_rates_portable(&self, i: usize, dv: &mut [f64; 2], dr: &mut f64, dx: &mut [f64; 2]) {
-        let me = self.data[i];
-        let (xi, vi) = (me.x, me.u);
-        if self.kind[i] != Kind::Fluid {
-            let mut drho = 0.0;
-            for &j in self.nbrs.of(i) {
-                let o = &self.data[j as usize];
-                let rx = xi[0] - o.x[0];
-                let ry = xi[1] - o.x[1];
-                let r = (rx * rx + ry * ry).sqrt();
-                let (_, f) = self.kernel.w_and_grad_factor(r);
-                let ux = vi[0] - o.u[0];
-                let uy = vi[1] - o.u[1];
-                drho += o.mass * f * (ux * rx + uy * ry);
+    fn block_with<V: F64x4>(&self, blk: &Block, out: &mut BlockOut) {
+        for a in out.acc.iter_mut() {
+            a.fill(0.0);
+        }
+        out.bacc.fill(0.0);
+        let c = VConsts::<V>::new(&self.k);
+        let (f, b) = (&self.f, &self.b);
+        // every load below is within these lengths (see the asserts on each run)
+        assert!(V::LANES <= PAD);
+        let nf = f.x.len() - PAD;
+        let nb = b.x.len() - PAD;
+        for col in [f.y, f.u, f.v, f.rho, f.por2, f.mass] {
+            assert_eq!(col.len(), nf + PAD);
+        }
+        for col in [b.y, b.u, b.v, b.rho, b.por2, b.mass] {
+            assert_eq!(col.len(), nb + PAD);
+        }
+        let wlen = out.acc[0].len();
+        assert!(out.acc.iter().all(|a| a.len() == wlen));
+        let mut hits = V::splat(0.0);
+        let blen = out.bacc.len();
+        let mut s = blk.a;
+        while s < blk.e {
+            // the slots of one cell share their candidate runs, but for the start of the first
+            let (cx, cy) = self.fbins.slot_xy(s);
+            let cell = self.fbins.slot_cell(s);
+            let cell_end = self.fbins.cell_slots(cell).1.min(blk.e);
+            let mut runs = self.fbins.forward_runs(s);
+            // every run ends at or before the last particle, and its last vector stays inside
+            // the padding and the block's window
+            for &(ra, rb) in &runs {
+                assert!(ra >= rb || (ra > s && rb <= nf && rb + V::LANES <= blk.a + wlen + 1));
             }
-            *dr = drho;
-            *dv = [0.0, 0.0];
-            *dx = [0.0, 0.0];
-            return;
-        }
-        // neighbours in blocks of LANES: the lane loop is straight-line arithmetic that the
-        // compiler vectorises (with AVX2 where the processor has it, see `particle_rates`)
-        let mut acc = [[0.0f64; LANES]; 5]; // ax, ay, drho, xsx, xsy
-        let nb = self.nbrs.of(i);
-        let blocks = nb.chunks_exact(LANES);
-        let tail = blocks.remainder();
-        for b in blocks {
-            let o = [
-                &self.data[b[0] as usize],
-                &self.data[b[1] as usize],
-                &self.data[b[2] as usize],
-                &self.data[b[3] as usize],
-            ];
-            self.block(&me, o, [1.0; LANES], &mut acc);
-        }
-        if !tail.is_empty() {
-            // the last partial block: dead lanes repeat a live neighbour with zero mass
-            let mut o = [&self.data[tail[0] as usize]; LANES];
-            let mut live = [0.0; LANES];
-            for (l, &j) in tail.iter().enumerate() {
-                o[l] = &self.data[j as usize];
-                live[l] = 1.0;
+            let near = self.near_boundary[cell];
+            let bruns = if near { self.bbins.runs_around(cx, cy) } else { [(0, 0); 5] };
+            for &(ra, rb) in &bruns {
+                assert!(ra >= rb || (ra >= blk.ba && rb <= nb && rb + V::LANES <= blk.ba + blen + 1));
             }
-            self.block(&me, o, live, &mut acc);
+            for s in s..cell_end {
+                runs[0].0 = s + 1;
+                let me = Me {
+                    x: V::splat(f.x[s]),
+                    y: V::splat(f.y[s]),
+                    u: V::splat(f.u[s]),
+                    v: V::splat(f.v[s]),
+                    rho: V::splat(f.rho[s]),
+                    por2: V::splat(f.por2[s]),
+                    mass: V::splat(f.mass[s]),
+                };
+                let mut acc = Acc([V::splat(0.0); 6]);
+                for &(ra, rb) in &runs {
+                    let mut j = ra;
+                    while j < rb {
+                        // SAFETY: j + LANES <= rb − 1 + LANES <= nf + PAD (columns) and
+                        // j − a + LANES <= wlen (windows), by the asserts above
+                        unsafe { self.fluid_vector(&c, &me, j, j - blk.a, V::live(j, rb), &mut acc, out) };
+                        j += V::LANES;
+                    }
+                }
+                for &(ra, rb) in if near { &bruns[..] } else { &[] } {
+                    let mut j = ra;
+                    while j < rb {
+                        // SAFETY: as for the fluid runs, with the boundary columns and window
+                        unsafe {
+                            self.boundary_vector(&c, &me, j, j - blk.ba, V::live(j, rb), &mut acc, out)
+                        };
+                        j += V::LANES;
+                    }
+                }
+                let t = s - blk.a;
+                for (o, a) in out.acc.iter_mut().zip(&acc.0[..5]) {
+                    o[t] += a.sum();
+                }
+                hits = hits + acc.0[5];
+            }
+            s = cell_end;
         }
-        let sum = |a: [f64; LANES]| (a[0] + a[1]) + (a[2] + a[3]);
-        let (ax, ay, drho, xsx, xsy) = (sum(acc[0]), sum(acc[1]), sum(acc[2]), sum(acc[3]), sum(acc[4]));
-        *dr = drho;
-        *dv = [ax + self.g[0], ay + self.g[1]];
-        *dx = [vi[0] + self.xsph_eps * xsx, vi[1] + self.xsph_eps * xsy];
+        // each pair met once is two ordered entries
+        out.entries = 2.0 * hits.sum();
+    }
+
+    /// One fluid–fluid vector: both sides, the neighbours' into the window from `jw`.
+    ///
+    /// # Safety
+    /// `j + LANES <=` the fluid column length, `jw + LANES <=` the window length.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn fluid_vector<V: F64x4>(
+        &self,
+        c: &VConsts<V>,
+        me: &Me<V>,
+        j: usize,
+        jw: usize,
+        live: V,
+        acc: &mut Acc<V>,
+        out: &mut BlockOut,
+    ) {
+        // SAFETY: the caller's contract
+        let (t, mj) = unsafe { (terms(c, me, &self.f, j, live), V::load(self.f.mass, j)) };
+        let sf = t.coef * t.f;
+        let w = c.alpha6 * c.four.neg_mul_add(t.t1 * t.t1 * t.t1, t.t2 * t.t2 * t.t2) * live;
+        let wr = w * t.inv_rho_bar;
+        let side = [sf * t.rx, sf * t.ry, t.f * t.ur, wr * t.ux, wr * t.uy];
+        let a = &mut acc.0;
+        a[0] = mj.neg_mul_add(side[0], a[0]);
+        a[1] = mj.neg_mul_add(side[1], a[1]);
+        a[2] = mj.mul_add(side[2], a[2]);
+        a[3] = mj.neg_mul_add(side[3], a[3]);
+        a[4] = mj.neg_mul_add(side[4], a[4]);
+        a[5] = a[5] + t.hit;
+        // the neighbours' side: ∇_j W_ji = −∇_i W_ij and u_ji = −u_ij
+        for (o, v) in out.acc.iter_mut().zip(side) {
+            // SAFETY: the caller's contract
+            unsafe { add_into(o, jw, me.mass, v) };
+        }
+    }
+
+    /// One fluid–boundary vector: momentum and continuity of the fluid particle, continuity
+    /// of the boundary particles into the boundary window from `jw`.
+    ///
+    /// # Safety
+    /// `j + LANES <=` the boundary column length, `jw + LANES <=` the boundary window length.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn boundary_vector<V: F64x4>(
+        &self,
+        c: &VConsts<V>,
+        me: &Me<V>,
+        j: usize,
+        jw: usize,
+        live: V,
+        acc: &mut Acc<V>,
+        out: &mut BlockOut,
+    ) {
+        // SAFETY: the caller's contract
+        let (t, mj) = unsafe { (terms(c, me, &self.b, j, live), V::load(self.b.mass, j)) };
+        let sf = t.coef * t.f;
+        let dr = t.f * t.ur;
+        let a = &mut acc.0;
+        a[0] = mj.neg_mul_add(sf * t.rx, a[0]);
+        a[1] = mj.neg_mul_add(sf * t.ry, a[1]);
+        a[2] = mj.mul_add(dr, a[2]);
+        a[5] = a[5] + t.hit;
+        // SAFETY: the caller's contract
+        unsafe { add_into(out.bacc, jw, me.mass, dr) };
     }
 }
 
@@ -405,49 +1076,69 @@ impl Method for Wcsph {
         let n = sys.particles.len();
         self.c0 = self.params.c0(sys.physics.g, sys.physics.l_ref);
         self.b = self.c0 * self.c0 * sys.physics.rho0 / self.params.gamma;
-        for v in [&mut self.pos0, &mut self.vel0, &mut self.dvel, &mut self.dpos] {
-            v.clear();
-            v.resize(n, [0.0; 2]);
-        }
-        for v in [&mut self.rho0_n, &mut self.drho, &mut self.p_over_rho2] {
-            v.clear();
-            v.resize(n, 0.0);
-        }
-        self.packed.clear();
-        self.packed.resize(n, PairData::default());
-        self.fluid_mask.clear();
-        self.fluid_mask.extend(sys.particles.kind.iter().map(|&k| if k == Kind::Fluid { 1.0 } else { 0.0 }));
         // the case sets hydrostatic pressure; turn it into the matching Tait density
         let (rho0, b, gamma) = (sys.physics.rho0, self.b, self.params.gamma);
+        let clamp = self.params.clamp_boundary_density;
         let p = &mut sys.particles;
         for i in 0..n {
-            p.rho[i] = tait_density(p.p[i], rho0, b, gamma);
+            let mut r = tait_density(p.p[i], rho0, b, gamma);
+            if p.kind[i] != Kind::Fluid && clamp && r < rho0 {
+                r = rho0;
+            }
+            p.rho[i] = r;
+            p.p[i] = tait_pressure(r, rho0, b, gamma);
         }
-        self.pos0.copy_from_slice(&sys.particles.pos);
-        self.vel0.copy_from_slice(&sys.particles.vel);
-        self.rho0_n.copy_from_slice(&sys.particles.rho);
-        self.advance(sys, 0.0);
+        // the bins cover the same box as the system's grid
+        let r = sys.kernel.support();
+        let margin = 2.0 * r;
+        let (lo, hi) = sys.domain;
+        let (lo, hi) = ([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin]);
+        self.fbins = Some(CellBins::new(lo, hi, r));
+        self.bbins = Some(CellBins::new(lo, hi, r));
+        self.slot_of.clear();
+        self.slot_of.resize(n, 0);
+        self.fluid_idx.clear();
+        self.fluid_idx.extend((0..n as u32).filter(|&i| sys.particles.kind[i as usize] == Kind::Fluid));
+        let nf = self.fluid_idx.len();
+        self.fl.reset(nf, rho0);
+        self.forig.clear();
+        self.forig.resize(nf, 0);
+        for v in [&mut self.x0, &mut self.y0, &mut self.u0, &mut self.v0, &mut self.rho_n, &mut self.fp] {
+            v.clear();
+            v.resize(nf, 0.0);
+        }
+        for a in &mut self.acc {
+            a.clear();
+            a.resize(BLOCKS * (nf + PAD), 0.0);
+        }
+        for r in &mut self.rates {
+            r.clear();
+            r.resize(nf, 0.0);
+        }
+        self.setup_boundary(sys);
         Ok(())
     }
 
     fn step(&mut self, sys: &mut System, dt: f64) -> Result<StepInfo, StepError> {
         let mut info = StepInfo::default();
         let t0 = Instant::now();
-        sys.update_neighbours();
+        if !self.boundary_unchanged(sys) {
+            self.setup_boundary(sys);
+        }
+        self.gather(sys);
         info.t_neighbours = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        self.pos0.copy_from_slice(&sys.particles.pos);
-        self.vel0.copy_from_slice(&sys.particles.vel);
-        self.rho0_n.copy_from_slice(&sys.particles.rho);
         // stage 1: rates at t^n, advance to t^{n+1/2}
-        self.rates(sys);
+        let entries = self.rates(sys);
+        sys.neighbour_entries += entries + self.b_entries;
         let half = 0.5 * dt;
-        self.advance(sys, half);
+        self.advance(sys, half, false);
         let t_start = sys.t;
         sys.t = t_start + half;
-        // stage 2: rates at t^{n+1/2}, full step from t^n
+        // stage 2: rates at t^{n+1/2} (same bins), full step from t^n
         self.rates(sys);
-        self.advance(sys, dt);
+        sys.t = t_start + half;
+        self.advance(sys, dt, true);
         sys.t = t_start + dt;
         info.t_assembly = t1.elapsed().as_secs_f64();
         Ok(info)
