@@ -1,0 +1,76 @@
+//! WCSPH gives the same numbers run after run and for any thread count (issue 2): its pair
+//! loop sweeps fixed blocks of particles, each with its own accumulators, reduced in a fixed
+//! order. The builds of the pair loop (portable, AVX2, AVX-512) differ only by rounding.
+
+use isphr::cases::dam_break::{DamBreak, DamBreakParams};
+use isphr::cases::tank::WallOffset;
+use isphr::cases::Case;
+use isphr::core::method::Method;
+use isphr::core::particles::Particles;
+use isphr::methods::wcsph::{Simd, Wcsph, WcsphParams};
+
+/// The dam break at M = 800 after `steps` WCSPH steps on `threads` threads with build `simd`.
+fn run(threads: usize, simd: Simd, steps: u64) -> Particles {
+    let case = DamBreak {
+        params: DamBreakParams { particles: 800, wall_offset: WallOffset::Lattice, ..Default::default() },
+    };
+    let setup = case.setup().unwrap();
+    let dt = 0.000313 * setup.physics.t_ref();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut sys = setup.system(threads);
+        let mut method = Wcsph::new(WcsphParams::default()).with_simd(simd);
+        method.prepare(&mut sys).unwrap();
+        for k in 1..=steps {
+            sys.step = k;
+            method.step(&mut sys, dt).unwrap();
+            sys.t = k as f64 * dt;
+            sys.check(true).unwrap();
+        }
+        sys.particles
+    })
+}
+
+/// Every position, velocity, density and pressure as bits.
+fn bits(p: &Particles) -> Vec<u64> {
+    let mut v = Vec::new();
+    for i in 0..p.len() {
+        v.extend([p.pos[i][0], p.pos[i][1], p.vel[i][0], p.vel[i][1], p.rho[i], p.p[i]].map(f64::to_bits));
+    }
+    v
+}
+
+#[test]
+fn two_runs_on_two_threads_are_bit_identical() {
+    let simd = Simd::detect();
+    let (a, b) = (run(2, simd, 300), run(2, simd, 300));
+    assert!(bits(&a) == bits(&b), "two runs on 2 threads differ");
+}
+
+#[test]
+fn one_and_two_threads_are_bit_identical() {
+    let simd = Simd::detect();
+    let (a, b) = (run(1, simd, 300), run(2, simd, 300));
+    assert!(bits(&a) == bits(&b), "1 and 2 threads differ");
+    // and the column has moved, so the comparison means something
+    let moved = a.vel.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max);
+    assert!(moved > 0.2, "largest speed {moved} m/s");
+}
+
+#[test]
+fn pair_loop_builds_agree_to_rounding() {
+    let s = (0.5f64 * 1.0 / 800.0).sqrt();
+    let portable = run(1, Simd::Portable, 300);
+    for simd in [Simd::Avx2, Simd::Avx512] {
+        if !simd.available() {
+            continue;
+        }
+        let p = run(1, simd, 300);
+        let dx = (0..p.len())
+            .map(|i| (p.pos[i][0] - portable.pos[i][0]).abs().max((p.pos[i][1] - portable.pos[i][1]).abs()))
+            .fold(0.0, f64::max);
+        eprintln!("{simd:?} against portable after 300 steps: largest position difference {:.2e} s", dx / s);
+        // measured 9e-15 s here: rounding, which a real difference of the terms would exceed by far
+        assert!(dx < 1e-9 * s, "{simd:?}: positions differ by {dx} m");
+    }
+}
