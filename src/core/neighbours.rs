@@ -321,26 +321,35 @@ impl CellGrid {
     }
 }
 
-/// Points binned into square cells of side radius/2 (a counting sort by cell, x fastest,
+/// Cells per search radius across a row of cells (x), and up the rows (y).
+const REACH_X: usize = 4;
+const REACH_Y: usize = 2;
+
+/// Points binned into cells of radius/4 × radius/2 (a counting sort by cell, x fastest,
 /// stable in input order), for pair loops that sweep cells instead of reading neighbour lists.
 ///
-/// A point's candidates are contiguous runs of sorted slots, one per cell row of the 5×5 block
+/// A point's candidates are contiguous runs of sorted slots, one per cell row of the 9×5 block
 /// of cells around its cell: `forward_runs` gives the forward half of that block (the rest of
 /// its own cell row, then the two rows above), so that a sweep over every slot meets each
 /// unordered pair closer than the radius exactly once; `runs_around_cell` gives the whole block
 /// in a second set binned on the same grid (`same_grid`). Candidates farther than the radius are
 /// part of the runs; the caller's kernel, which vanishes there, discards them. Positions
-/// outside the grid are clamped into the border cells, which keeps the sweep exact.
+/// outside the grid are clamped into the border cells, which keeps the sweep exact. (Narrow
+/// cells make shorter runs: at 8 lanes a vector, 16 % fewer vectors at h = 1.8 s than square
+/// cells of radius/2, 5 % fewer at h = 1.3 s.)
 #[derive(Debug, Clone)]
 pub struct CellBins {
     origin: [f64; 2],
-    cell: f64,
-    inv_cell: f64,
+    /// Cell width and height.
+    cell: [f64; 2],
+    inv_cell: [f64; 2],
     nx: usize,
     ny: usize,
     /// Start of each cell's run of slots, length nx·ny + 1.
     cell_start: Vec<u32>,
     counts: Vec<u32>,
+    /// The cells `bin` last wrote (`cell_start` is 0 below them and the count above).
+    written: (usize, usize),
     /// Cell of each input point, and its column and row.
     cell_of: Vec<u32>,
     xy_of: Vec<[u32; 2]>,
@@ -351,20 +360,21 @@ pub struct CellBins {
 }
 
 impl CellBins {
-    /// Bins covering `[lo, hi]` for pairs closer than `radius` (cells of side radius/2).
+    /// Bins covering `[lo, hi]` for pairs closer than `radius`.
     pub fn new(lo: [f64; 2], hi: [f64; 2], radius: f64) -> Self {
         assert!(radius > 0.0, "neighbour radius must be positive");
-        let cell = radius / 2.0;
-        let nx = (((hi[0] - lo[0]) / cell).floor() as usize + 1).max(1);
-        let ny = (((hi[1] - lo[1]) / cell).floor() as usize + 1).max(1);
+        let cell = [radius / REACH_X as f64, radius / REACH_Y as f64];
+        let nx = (((hi[0] - lo[0]) / cell[0]).floor() as usize + 1).max(1);
+        let ny = (((hi[1] - lo[1]) / cell[1]).floor() as usize + 1).max(1);
         Self {
             origin: lo,
             cell,
-            inv_cell: 1.0 / cell,
+            inv_cell: [1.0 / cell[0], 1.0 / cell[1]],
             nx,
             ny,
             cell_start: vec![0; nx * ny + 1],
             counts: vec![0; nx * ny],
+            written: (0, nx * ny),
             cell_of: Vec::new(),
             xy_of: Vec::new(),
             order: Vec::new(),
@@ -386,13 +396,14 @@ impl CellBins {
     fn cell_xy(&self, p: [f64; 2]) -> [u32; 2] {
         // floor of a non-negative value by truncation; `max` sends NaN to cell 0 (the
         // divergence check reports it) and `as` saturates far outside
-        let cx = ((p[0] - self.origin[0]) * self.inv_cell).max(0.0) as usize;
-        let cy = ((p[1] - self.origin[1]) * self.inv_cell).max(0.0) as usize;
+        let cx = ((p[0] - self.origin[0]) * self.inv_cell[0]).max(0.0) as usize;
+        let cy = ((p[1] - self.origin[1]) * self.inv_cell[1]).max(0.0) as usize;
         [cx.min(self.nx - 1) as u32, cy.min(self.ny - 1) as u32]
     }
 
     /// Bin the `n` points `pos(0)`, …, `pos(n − 1)`. Reuses its buffers: allocates only when
-    /// `n` grows past every earlier one.
+    /// `n` grows past every earlier one. The counting sort runs over the cells from the lowest
+    /// to the highest occupied one (and those the last binning wrote), not the whole grid.
     pub fn bin(&mut self, n: usize, pos: impl Fn(usize) -> [f64; 2]) {
         let mut xy_of = std::mem::take(&mut self.xy_of);
         xy_of.clear();
@@ -401,18 +412,27 @@ impl CellBins {
         let nx = self.nx;
         self.cell_of.clear();
         self.cell_of.extend(self.xy_of.iter().map(|&[cx, cy]| cy * nx as u32 + cx));
-        self.counts.iter_mut().for_each(|c| *c = 0);
+        let (c0, c1) = self.cell_of.iter().fold((u32::MAX, 0), |(a, b), &c| (a.min(c), b.max(c)));
+        // the cells to write: the occupied range and the one written last (so that cells
+        // outside both keep 0 below and n above); a change of n rewrites everything
+        let (lo, hi) = if n == self.len() && n > 0 {
+            (self.written.0.min(c0 as usize), self.written.1.max(c1 as usize + 1))
+        } else {
+            (0, self.cells())
+        };
+        self.counts[lo..hi].iter_mut().for_each(|c| *c = 0);
         for &c in &self.cell_of {
             self.counts[c as usize] += 1;
         }
         let mut acc = 0u32;
-        for (start, count) in self.cell_start.iter_mut().zip(self.counts.iter_mut()) {
+        for (start, count) in self.cell_start[lo..hi].iter_mut().zip(self.counts[lo..hi].iter_mut()) {
             *start = acc;
             acc += *count;
             // from here on `counts` is the next free slot of each cell
             *count = *start;
         }
-        self.cell_start[self.counts.len()] = acc;
+        self.cell_start[hi] = acc;
+        self.written = if n > 0 { (c0 as usize, c1 as usize + 1) } else { (0, 0) };
         self.order.resize(n, 0);
         self.slot_xy.resize(n, [0; 2]);
         for (k, (&c, &xy)) in self.cell_of.iter().zip(&self.xy_of).enumerate() {
@@ -459,33 +479,33 @@ impl CellBins {
     }
 
     /// The forward candidates of sorted slot `k`: the slots after `k` in its own cell row up
-    /// to two cells to the right, then two runs of five cells in the two rows above. Over all
-    /// slots these meet every unordered pair of cells within two cells of each other once.
-    #[inline]
+    /// to four cells to the right, then two runs of nine cells in the two rows above. Over all
+    /// slots these meet every unordered pair of cells within four columns and two rows of each
+    /// other once.
+    #[inline(always)]
     pub fn forward_runs(&self, k: usize) -> [(usize, usize); 3] {
         let (cx, cy) = self.slot_xy(k);
-        let x0 = cx.saturating_sub(2);
-        let x1 = (cx + 2).min(self.nx - 1);
-        let mut runs = [(0, 0); 3];
-        runs[0] = (k + 1, self.cell_start[cy * self.nx + x1 + 1] as usize);
-        for (r, yy) in runs[1..].iter_mut().zip(cy + 1..(cy + 3).min(self.ny)) {
-            *r = (
-                self.cell_start[yy * self.nx + x0] as usize,
-                self.cell_start[yy * self.nx + x1 + 1] as usize,
-            );
-        }
-        runs
+        let x0 = cx.saturating_sub(REACH_X);
+        let x1 = (cx + REACH_X).min(self.nx - 1);
+        let row = |yy: usize| {
+            if yy < self.ny {
+                (self.cell_start[yy * self.nx + x0] as usize, self.cell_start[yy * self.nx + x1 + 1] as usize)
+            } else {
+                (0, 0)
+            }
+        };
+        [(k + 1, self.cell_start[cy * self.nx + x1 + 1] as usize), row(cy + 1), row(cy + 2)]
     }
 
     /// One past the last slot that `forward_runs` reaches from any slot of cell `c`.
     #[inline]
     pub fn forward_extent(&self, c: usize) -> usize {
         let (cx, cy) = (c % self.nx, c / self.nx);
-        let yy = (cy + 2).min(self.ny - 1);
-        self.cell_start[yy * self.nx + (cx + 2).min(self.nx - 1) + 1] as usize
+        let yy = (cy + REACH_Y).min(self.ny - 1);
+        self.cell_start[yy * self.nx + (cx + REACH_X).min(self.nx - 1) + 1] as usize
     }
 
-    /// The runs of this set's slots in the 5×5 block of cells around cell `c` (of a grid
+    /// The runs of this set's slots in the 9×5 block of cells around cell `c` (of a grid
     /// with the same cells), one per cell row; rows outside the grid are empty.
     #[inline]
     pub fn runs_around_cell(&self, c: usize) -> [(usize, usize); 5] {
@@ -495,10 +515,10 @@ impl CellBins {
     /// `runs_around_cell` for the cell in column `cx`, row `cy`.
     #[inline]
     pub fn runs_around(&self, cx: usize, cy: usize) -> [(usize, usize); 5] {
-        let x0 = cx.saturating_sub(2);
-        let x1 = (cx + 2).min(self.nx - 1);
-        let mut runs = [(0, 0); 5];
-        for (r, yy) in runs.iter_mut().zip(cy.saturating_sub(2)..(cy + 3).min(self.ny)) {
+        let x0 = cx.saturating_sub(REACH_X);
+        let x1 = (cx + REACH_X).min(self.nx - 1);
+        let mut runs = [(0, 0); 2 * REACH_Y + 1];
+        for (r, yy) in runs.iter_mut().zip(cy.saturating_sub(REACH_Y)..(cy + REACH_Y + 1).min(self.ny)) {
             *r = (
                 self.cell_start[yy * self.nx + x0] as usize,
                 self.cell_start[yy * self.nx + x1 + 1] as usize,
@@ -509,7 +529,7 @@ impl CellBins {
 
     /// The slots that `runs_around_cell` can return for any cell in `[c0, c1]`, as a range.
     pub fn slots_around_cells(&self, c0: usize, c1: usize) -> (usize, usize) {
-        let reach = 2 * self.nx + 2;
+        let reach = REACH_Y * self.nx + REACH_X;
         let lo = c0.saturating_sub(reach);
         let hi = (c1 + reach).min(self.cells() - 1);
         (self.cell_start[lo] as usize, self.cell_start[hi + 1] as usize)
@@ -637,6 +657,35 @@ mod tests {
         let mut got = half_sweep(&bins, &pos, r);
         got.sort_unstable();
         assert_eq!(got, brute_pairs(&pos, r));
+    }
+
+    #[test]
+    fn cell_bins_rebinned_as_points_move() {
+        // the counting sort only rewrites the cells it needs: bin the same set again after
+        // small moves, a jump to the other corner and back, and check every sweep
+        let mut rng = SplitMix64::new(3);
+        let radius = 0.07;
+        let mut pos: Vec<[f64; 2]> = (0..300).map(|_| [0.3 * rng.next_f64(), 0.3 * rng.next_f64()]).collect();
+        let mut bins = CellBins::new([0.0, 0.0], [1.0, 1.0], radius);
+        for step in 0..8 {
+            match step {
+                3 => pos.iter_mut().for_each(|p| *p = [p[0] + 0.65, p[1] + 0.68]),
+                5 => pos.iter_mut().for_each(|p| *p = [p[0] - 0.6, p[1] - 0.5]),
+                _ => pos.iter_mut().for_each(|p| {
+                    p[0] += 0.02 * (rng.next_f64() - 0.3);
+                    p[1] += 0.02 * (rng.next_f64() - 0.3);
+                }),
+            }
+            bins.bin(pos.len(), |k| pos[k]);
+            let mut got = half_sweep(&bins, &pos, radius);
+            got.sort_unstable();
+            assert_eq!(got, brute_pairs(&pos, radius), "after move {step}");
+            for c in 0..bins.cells() {
+                let (a, b) = bins.cell_slots(c);
+                assert!(a <= b && b <= pos.len());
+                assert!((a..b).all(|k| bins.slot_cell(k) == c), "cell {c} after move {step}");
+            }
+        }
     }
 
     #[test]

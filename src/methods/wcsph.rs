@@ -182,9 +182,9 @@ struct PairConsts {
 /// WCSPH with its scratch arrays, sized once in `prepare`.
 ///
 /// The method keeps its own copy of the state in cell-sorted order: fluid particles are binned
-/// again at every step (`CellBins`, cells of h), wall and dummy particles, which never move,
+/// again at every step (`CellBins`, cells of h/2 × h), wall and dummy particles, which never move,
 /// once. The pair loop sweeps cells, not neighbour lists: each fluid–fluid pair is met once
-/// (forward half of the 5×5 cell block) and its terms are added to both particles, the
+/// (forward half of the 9×5 cell block) and its terms are added to both particles, the
 /// neighbour's side with contiguous vector loads and stores; each fluid–boundary pair is met from
 /// the fluid side; the boundary–boundary part of the boundary continuity equation, fixed while
 /// the boundary neither moves nor changes velocity, is summed once. Results go back to
@@ -218,7 +218,7 @@ pub struct Wcsph {
     bp: Vec<f64>,
     /// Ordered boundary–boundary neighbour entries (fixed).
     b_entries: u64,
-    /// Cells with boundary particles in their 5×5 block.
+    /// Cells with boundary particles in their 9×5 block.
     near_boundary: Vec<bool>,
     // accumulators: ax, ay, dρ, XSPH x, XSPH y of the fluid; dρ of the boundary
     acc: [Vec<f64>; 5],
@@ -700,7 +700,7 @@ struct Sweep<'a> {
     b: ColsRef<'a>,
     fbins: &'a CellBins,
     bbins: &'a CellBins,
-    /// Cells with boundary particles in their 5×5 block.
+    /// Cells with boundary particles in their 9×5 block.
     near_boundary: &'a [bool],
     /// Which build of the pair loop runs.
     simd: Simd,

@@ -45,7 +45,7 @@ pub(super) trait F64x4:
     /// AVX2), or from the AVX-512 reciprocal estimates refined by two Newton steps each (to
     /// within a few units in the last place).
     fn sqrt_recips(x: Self, y: Self) -> (Self, Self, Self);
-    /// (a0 + a1) + (a2 + a3), and for 8 lanes plus (a4 + a5) + (a6 + a7).
+    /// (a0 + a1) + (a2 + a3); for 8 lanes the same of b_l = a_l + a_{l+4}.
     fn sum(self) -> f64;
 }
 
@@ -334,9 +334,15 @@ mod avx512 {
         }
         #[inline(always)]
         fn sum(self) -> f64 {
-            let mut a = [0.0; 8];
-            unsafe { _mm512_storeu_pd(a.as_mut_ptr(), self.0) };
-            ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
+            // b_l = a_l + a_{l+4}, then (b0 + b1) + (b2 + b3): shuffles, not a round trip
+            // through memory
+            unsafe {
+                let b = _mm256_add_pd(_mm512_castpd512_pd256(self.0), _mm512_extractf64x4_pd::<1>(self.0));
+                let (lo, hi) = (_mm256_castpd256_pd128(b), _mm256_extractf128_pd::<1>(b));
+                let x = _mm_add_sd(lo, _mm_unpackhi_pd(lo, lo));
+                let y = _mm_add_sd(hi, _mm_unpackhi_pd(hi, hi));
+                _mm_cvtsd_f64(_mm_add_sd(x, y))
+            }
         }
     }
 }
