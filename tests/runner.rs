@@ -350,3 +350,160 @@ fn the_same_experiment_gives_the_same_numbers() {
     assert_eq!(a.record.status, "ok");
     assert_eq!(a.series, b.series, "1 and 2 threads give identical series");
 }
+
+const SLOSH: &str = "name: slosh
+case: {name: sloshing_small, params: {particles: 288, duration: 0.2}}
+methods: [wcsph]
+";
+
+#[test]
+fn a_case_with_its_own_duration_sets_the_run_length() {
+    let e = parse(SLOSH);
+    assert_eq!(e.jobs[0].t_end, 0.2);
+    assert_eq!(e.jobs[0].n_steps(), (0.2f64 / 0.000313).round() as u64);
+    // the duration is a case parameter, so it is an axis like any other
+    let e = parse(&format!("{SLOSH}axes:\n  duration: [0.2, 0.4]\n  omega_ratio: [0.8, 0.5]\n"));
+    assert_eq!(e.jobs.len(), 4);
+    assert!(e.jobs.iter().any(|j| j.t_end == 0.4));
+    // the violent case runs a number of forcing periods: 10 × 1.5 s in t~ = t·sqrt(g/d), d = 0.12 m
+    let v = parse("name: v\ncase: {name: sloshing_violent}\nmethods: [wcsph]\n");
+    assert!((v.jobs[0].t_end - 15.0 / (0.12f64 / 9.81).sqrt()).abs() < 1e-9);
+    for (text, want) in [
+        (format!("{SLOSH}t_end: 1.0\n"), vec!["bad.yaml:4:1", "t_end", "sets its own run length"]),
+        (
+            format!("{SLOSH}outputs: {{snapshots: [0.5]}}\n"),
+            vec!["bad.yaml:4:23", "outputs.snapshots[0]", "must lie in [0, t_end = 0.2]"],
+        ),
+        (SLOSH.replace("duration: 0.2", "duration: -1"), vec!["case.params.duration", "must be positive"]),
+        (
+            SLOSH.replace("particles: 288", "particles: 1000"),
+            vec!["1000 particles give no integer lattice", "nearest: 968, 1058"],
+        ),
+    ] {
+        let msg = parse_err(&text);
+        for w in want {
+            assert!(msg.contains(w), "message `{msg}` lacks `{w}` for:\n{text}");
+        }
+    }
+}
+
+#[test]
+fn a_method_entry_can_take_its_own_values_of_an_axis() {
+    let full = parse(
+        &format!("{SLOSH}axes:\n  particles: [288, 450, 800]\n")
+            .replace("methods: [wcsph]", "methods: [wcsph, {name: isph, params: {alpha: 0.0}}]"),
+    );
+    assert_eq!(full.jobs.len(), 6);
+    let text = format!("{SLOSH}axes:\n  particles: [288, 450, 800]\n").replace(
+        "methods: [wcsph]",
+        "methods: [{name: wcsph, axes: {particles: [288, 450]}}, {name: isph, params: {alpha: 0.0}}]",
+    );
+    let part = parse(&text);
+    let m: Vec<(&str, u64)> = part
+        .jobs
+        .iter()
+        .map(|j| (j.method.as_str(), j.case_params.get("particles").unwrap().as_u64().unwrap()))
+        .collect();
+    assert_eq!(m, [("wcsph", 288), ("wcsph", 450), ("isph", 288), ("isph", 450), ("isph", 800)]);
+    // the same jobs as in the full matrix, so two experiments can share one results directory
+    for j in &part.jobs {
+        assert!(full.jobs.iter().any(|k| k.id == j.id), "{} is not in the full matrix", j.id);
+    }
+    for (text, want) in [
+        (
+            text.replace("axes: {particles: [288, 450]}", "axes: {partcles: [288]}"),
+            vec!["methods[0].axes.partcles", "not an axis of the experiment", "did you mean `particles`"],
+        ),
+        (text.replace("[288, 450]}", "[]}"), vec!["methods[0].axes.particles", "at least one value"]),
+        (
+            text.replace("[288, 450]}", "[288, 1000]}"),
+            vec!["methods[0].axes.particles[1]", "1000 particles give no integer lattice"],
+        ),
+        (
+            format!("{text}  dt: [0.001, 0.002, 0.003]\nzip: [[particles, dt]]\n"),
+            vec!["methods[0].axes.particles", "is zipped"],
+        ),
+    ] {
+        let msg = parse_err(&text);
+        for w in want {
+            assert!(msg.contains(w), "message `{msg}` lacks `{w}` for:\n{text}");
+        }
+    }
+}
+
+#[test]
+fn level_crossing_interpolates_in_log_log_between_the_bracketing_counts() {
+    use figures::{level_crossing, Crossing};
+    let pts = [(3200usize, 0.01, 1e-4), (288, 0.04, 1e-2), (800, 0.02, 1e-3)];
+    // log E = −3.4 lies 0.4 of the way from M = 800 (−3) to M = 3200 (−4):
+    // log s = log 0.02 + 0.4 (log 0.01 − log 0.02)
+    let want = 0.02f64.log10() + 0.4 * (0.01f64.log10() - 0.02f64.log10());
+    match level_crossing(&pts, -3.4) {
+        Crossing::Between { m, m_next, log10_x } => {
+            assert_eq!((m, m_next), (800, 3200));
+            assert!((log10_x - want).abs() < 1e-12, "{log10_x} vs {want}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // the first crossing counts, even if the error rises again at a finer M
+    let bumpy = [(288, 0.04, 1e-2), (800, 0.02, 1e-4), (3200, 0.01, 1e-2), (7200, 0.005, 1e-5)];
+    assert!(matches!(level_crossing(&bumpy, -3.0), Crossing::Between { m: 288, m_next: 800, .. }));
+    assert!(matches!(level_crossing(&pts, -1.5), Crossing::AtFirst { m: 288, .. }));
+    match level_crossing(&pts, -5.0) {
+        Crossing::NotReached { min_log10_metric } => assert!((min_log10_metric + 4.0).abs() < 1e-12),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(level_crossing(&[(288, 0.04, f64::NAN), (800, 0.02, 0.0)], -3.0), Crossing::NoData);
+}
+
+#[test]
+fn sloshing_results_carry_the_analytic_column_and_the_headline_table() {
+    let dir = scratch("slosh");
+    let text = format!(
+        "{SLOSH}axes:\n  particles: [288, 450]\noutputs: {{interval: 0.01}}\nfigures:\n  - {{kind: time_history, probe: eta_over_d}}\n  - {{kind: level_crossing, metric: e_r_eta, log10_level: -1.0, x: s, reference: {{wcsph: -1.96, isph_r: -1.62}}, name: headline}}\n"
+    );
+    let file = dir.join("slosh.yaml");
+    fs::write(&file, &text).unwrap();
+    let out = dir.join("res");
+    let o = Command::new(bin())
+        .args(["run", "--quiet", "--jobs", "2"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let records = figures::records_from_summary(&out).unwrap();
+    assert_eq!(records.len(), 2);
+    let case = isphr::cases::sloshing::SloshingSmall {
+        params: isphr::cases::sloshing::SloshingSmallParams {
+            particles: 288,
+            duration: 0.2,
+            ..Default::default()
+        },
+    };
+    for r in &records {
+        assert_eq!(r.status, "ok", "{}", r.reason);
+        let e = r.metrics.get("e_r_eta").copied().flatten().expect("E_rη in the summary");
+        assert!(e.is_finite() && e >= 0.0);
+        let s = store::read_series(&store::job_dir(&out, &r.id)).unwrap();
+        assert_eq!(
+            s.names,
+            ["eta_over_d", "eta_quarter_over_d", "eta_analytic_over_d", "eta_quarter_analytic_over_d"]
+        );
+        // the stored analytic column is the linear solution at the stored times
+        let a = s.column("eta_analytic_over_d").unwrap();
+        assert_eq!(a, case.analytic_eta_over_d(&s.t_tilde).as_slice());
+        assert!(a.iter().any(|v| v.abs() > 1e-6), "the forcing should have started the wave");
+    }
+    // the headline table: every method with a job or a reference value, the reference printed
+    let md = fs::read_to_string(out.join("figures/headline.md")).unwrap();
+    assert!(md.contains("| wcsph |") && md.contains("| -1.96 |") && md.contains("| isph_r |"), "{md}");
+    assert!(md.contains("already at or below the level at the smallest M = 288"), "{md}");
+    let csv = fs::read_to_string(out.join("figures/headline.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    // `plot` prints the table beside the file names
+    let o = Command::new(bin()).arg("plot").arg(&out).output().unwrap();
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("| method |"));
+}

@@ -5,6 +5,8 @@ mod common;
 use common::run_case;
 
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
+use isphr::cases::error_measures::elevation_error;
+use isphr::cases::sloshing::{SloshingSmall, SloshingSmallParams};
 use isphr::cases::still_water::{StillWater, StillWaterParams};
 use isphr::cases::tank::{set_hydrostatic_pressure, FluidBlock, Tank, WallOffset};
 use isphr::cases::Case;
@@ -140,4 +142,115 @@ fn wcsph_two_column_collapse_stays_symmetric() {
     eprintln!("two-column collapse: asymmetry {:.3e} s after 200 steps (max |u| {moved:.3} m/s)", worst / s);
     assert!(moved > 0.01, "the columns should have started to collapse");
     assert!(worst < 1e-6 * s, "asymmetry {worst} m");
+}
+
+fn sloshing(particles: usize, a0_over_d: f64, h_over_s: f64) -> SloshingSmall {
+    SloshingSmall {
+        params: SloshingSmallParams {
+            particles,
+            a0_over_d,
+            h_over_s,
+            wall_offset: WallOffset::Lattice,
+            ..Default::default()
+        },
+    }
+}
+
+/// The swaying frame with a0 = 0 (§12.4, issue 7): the sloshing case must then be the still tank.
+/// Bitwise: g_eff = (−a0ω² cos ωt, −g) = (−0, −g) adds nothing, so the run equals the same set-up
+/// with the constant body force (0, −g). And it stays at rest like the still-water case.
+#[test]
+fn wcsph_swaying_frame_with_zero_amplitude_is_the_still_tank() {
+    // h/s = 1.3 as in `wcsph_still_water_stays_at_rest` (the cubic spline pairs at h/s ≥ 1.5)
+    let case = sloshing(288, 0.0, 1.3);
+    let setup = case.setup().unwrap();
+    assert!(matches!(setup.body_force, BodyForce::Sway { a0, .. } if a0 == 0.0));
+    let mut still = setup.clone();
+    still.body_force = BodyForce::Constant([0.0, -9.81]);
+    // t~ = 2 at dt~ = 0.001 (CFL c0·dt/h = 31.3 m/s · 0.226 ms / 0.054 m = 0.13)
+    let (a, out_a) = run_case(&setup, &mut Wcsph::new(WcsphParams::default()), 0.001, 2.0, 100, 1);
+    let (b, out_b) = run_case(&still, &mut Wcsph::new(WcsphParams::default()), 0.001, 2.0, 100, 1);
+    assert!(out_a.error.is_none() && out_b.error.is_none(), "{:?} {:?}", out_a.error, out_b.error);
+    assert_eq!(a.particles.pos, b.particles.pos, "a0 = 0 must reproduce the still tank exactly");
+    assert_eq!(out_a.series, out_b.series);
+    let s = setup.s;
+    let mut disp: f64 = 0.0;
+    let mut speed: f64 = 0.0;
+    for i in 0..a.particles.len() {
+        if a.particles.kind[i] == Kind::Fluid {
+            let (x, x0) = (a.particles.pos[i], setup.particles.pos[i]);
+            disp = disp.max((x[0] - x0[0]).hypot(x[1] - x0[1]));
+            speed = speed.max(a.particles.vel[i][0].hypot(a.particles.vel[i][1]));
+        }
+    }
+    let eta = out_a.series.column(SloshingSmall::ETA).unwrap();
+    let eta_max = eta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    eprintln!(
+        "sloshing tank, a0 = 0, M = 288, t~ = 2: max displacement {:.4} s, max |u| {speed:.2e} m/s, max |η|/d {eta_max:.2e}",
+        disp / s
+    );
+    // the still-water bounds (0.1 s) and a velocity far below the forced one (a0ω ≈ 2e-3 m/s)
+    assert!(disp < 0.1 * s, "a fluid particle moved {} s", disp / s);
+    assert!(speed < 2e-3, "max |u| = {speed} m/s");
+}
+
+/// Small-amplitude sloshing against linear theory (§12.4, §13), WCSPH at M = 288 over the first
+/// 1.5 forcing periods (t~ ≤ 10, where η_a reaches its first trough, −3.9e-3 d at t~ ≈ 10).
+#[test]
+fn wcsph_small_sloshing_follows_linear_theory() {
+    // the case's h/s = 1.8; dt~ = 0.001 (CFL c0·dt/h = 31.3 m/s · 0.226 ms / 0.075 m = 0.094), 3.2×
+    // cheaper than the paper's 0.000313
+    let (dt, t_end) = (0.001, 10.0);
+    let forced = sloshing(288, 0.001, 1.8);
+    let rest = sloshing(288, 0.0, 1.8);
+    let (_, out) =
+        run_case(&forced.setup().unwrap(), &mut Wcsph::new(WcsphParams::default()), dt, t_end, 10, 2);
+    let (_, still) =
+        run_case(&rest.setup().unwrap(), &mut Wcsph::new(WcsphParams::default()), dt, t_end, 10, 2);
+    assert!(out.error.is_none() && still.error.is_none(), "{:?} {:?}", out.error, still.error);
+    let t = &out.series.t_tilde;
+    let eta = out.series.column(SloshingSmall::ETA).unwrap();
+    let eta_still = still.series.column(SloshingSmall::ETA).unwrap();
+    let a = forced.analytic_eta_over_d(t);
+    let e_raw = elevation_error(eta, &a, 1.0);
+    let response: Vec<f64> = eta.iter().zip(eta_still).map(|(f, s)| f - s).collect();
+    let e_resp = elevation_error(&response, &a, 1.0);
+    let e_zero = elevation_error(&vec![0.0; a.len()], &a, 1.0);
+    let e_still = elevation_error(eta_still, &vec![0.0; a.len()], 1.0);
+    let m = forced.metrics(&out.series);
+    let get = |k: &str| m.iter().find(|x| x.0 == k).unwrap().1;
+    let e_metric = get("e_r_eta");
+    let e_quarter = get("e_r_eta_quarter");
+    let aq = forced.analytic_eta_at(6.5 / 24.0, t);
+    let eq_zero = elevation_error(&vec![0.0; aq.len()], &aq, 1.0);
+    let eq = out.series.column(SloshingSmall::ETA_QUARTER).unwrap();
+    let eq_still = still.series.column(SloshingSmall::ETA_QUARTER).unwrap();
+    let eq_drift = elevation_error(eq_still, &vec![0.0; aq.len()], 1.0);
+    let corr = |x: &[f64], y: &[f64]| {
+        let n = x.len() as f64;
+        let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+        let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+        let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+        let syy: f64 = y.iter().map(|b| (b - my) * (b - my)).sum();
+        sxy / (sxx * syy).sqrt()
+    };
+    let (c_wall, c_quarter) = (corr(eta, &a), corr(eq, &aq));
+    eprintln!(
+        "sloshing WCSPH M = 288, t~ ≤ 10: wall column E_rη {e_raw:.3e} (summary {e_metric:.3e}), still-tank drift \
+         {e_still:.3e}, forced − still {e_resp:.3e}, η = 0 would give {e_zero:.3e}, correlation {c_wall:.3}; \
+         quarter column E {e_quarter:.3e}, still drift {eq_drift:.3e}, η = 0 would give {eq_zero:.3e}, correlation {c_quarter:.3}"
+    );
+    assert_eq!(e_metric, e_raw);
+    // Measured (2026-12-13, identical to 4 digits with ISPHR_NO_AVX2=1): wall column E_rη 5.195e-3,
+    // still-tank drift alone 5.059e-3, η = 0 would give 1.475e-3, correlation with theory 0.241;
+    // quarter column E 6.28e-4 (η = 0: 8.85e-4, drift alone 4.96e-4), correlation 0.909.
+    // The wall column's surface particle sinks next to the dry wall particles above it (WCSPH's
+    // dynamic boundary: they carry p = 0 and push it down), in the still tank as much as in the swaying
+    // one, so E_rη at the wall measures that drift. Away from the wall the surface follows linear
+    // theory in phase and shape: the frame, the forcing and the analytic solution agree.
+    assert!(c_quarter > 0.85, "quarter column correlation with theory {c_quarter}");
+    assert!(e_quarter < 0.8 * eq_zero, "quarter column E {e_quarter} vs {eq_zero} for η = 0");
+    // the wall-column value as measured, ±5 %: a regression band for changes of the method or probe
+    assert!((e_raw / 5.195e-3 - 1.0).abs() < 0.05, "wall column E_rη {e_raw}");
+    assert!((e_still / 5.059e-3 - 1.0).abs() < 0.05, "still-tank drift {e_still}");
 }

@@ -228,6 +228,7 @@ impl Case for DamBreak {
                 probe: Self::FRONT.into(),
                 label: r.citation.clone(),
                 points: r.x.iter().copied().zip(r.y.iter().copied()).collect(),
+                line: false,
             })
             .collect()
     }

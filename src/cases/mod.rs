@@ -6,6 +6,7 @@ pub mod error_measures;
 pub mod laplacian_patch;
 pub mod patch_test;
 pub mod reference;
+pub mod sloshing;
 pub mod sloshing_analytic;
 pub mod still_water;
 pub mod tank;
@@ -62,6 +63,8 @@ pub struct Overlay {
     pub label: String,
     /// Points (t~, value) in the probe's scaling.
     pub points: Vec<(f64, f64)>,
+    /// Drawn as a line (a dense analytic solution) rather than as markers (measured data).
+    pub line: bool,
 }
 
 /// A benchmark case.
@@ -74,6 +77,16 @@ pub trait Case: Send + Sync {
     fn metrics(&self, series: &Series) -> Vec<Metric>;
     /// Reference data for the figures.
     fn overlays(&self) -> Vec<Overlay> {
+        Vec::new()
+    }
+    /// The case's own run length in t~, when it is a case parameter (the sloshing cases); the
+    /// experiment's `t_end` must then be left out. None: `t_end` sets it.
+    fn duration(&self) -> Option<f64> {
+        None
+    }
+    /// Columns computed from a finished probe series and stored beside the probes in it
+    /// (e.g. an analytic solution at the recorded times); none by default.
+    fn reference_columns(&self, _series: &Series) -> Vec<(String, Vec<f64>)> {
         Vec::new()
     }
     /// What t~ means for this case, for axis labels.

@@ -13,7 +13,7 @@ use plotters::style::FontStyle;
 use serde_yaml::{Mapping, Value};
 
 use super::registry;
-use super::spec::FigureSpec;
+use super::spec::{CrossingAxis, FigureSpec};
 use super::store::{self, JobRecord};
 
 /// Register the embedded font once.
@@ -358,6 +358,68 @@ enum Figure {
     Lines(LinePlot),
     Scatter(ScatterPlot),
     Bars(BarPlot),
+    /// Markdown and CSV text of a table.
+    Table {
+        markdown: String,
+        csv: String,
+        rows: usize,
+    },
+}
+
+/// Where a metric falls to a level as the particle count grows (one method's row of a
+/// `level_crossing` table).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Crossing {
+    /// Interpolated between the particle counts `m` (last above the level) and `m_next` (first at
+    /// or below it): log10 x there.
+    Between {
+        /// Particle count before the crossing.
+        m: usize,
+        /// Particle count after it.
+        m_next: usize,
+        /// Interpolated log10 x.
+        log10_x: f64,
+    },
+    /// Already at or below the level at the smallest particle count `m`: x is bounded by its value.
+    AtFirst {
+        /// The smallest particle count.
+        m: usize,
+        /// log10 x there.
+        log10_x: f64,
+    },
+    /// Never at or below the level; the smallest log10 metric reached.
+    NotReached {
+        /// Smallest log10 metric over the points.
+        min_log10_metric: f64,
+    },
+    /// No usable point.
+    NoData,
+}
+
+/// The first crossing of `log10_level` by a metric, walking `points` = (M, x, metric) in
+/// increasing M (ties and non-positive values are the caller's business: points with metric
+/// ≤ 0, x ≤ 0 or non-finite values are skipped). Between the last M above the level and the first
+/// at or below it, log10 x is interpolated linearly in log10 metric.
+pub fn level_crossing(points: &[(usize, f64, f64)], log10_level: f64) -> Crossing {
+    let mut pts: Vec<(usize, f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|p| p.1.is_finite() && p.2.is_finite() && p.1 > 0.0 && p.2 > 0.0)
+        .map(|(m, x, e)| (m, x.log10(), e.log10()))
+        .collect();
+    pts.sort_by_key(|p| p.0);
+    let Some(first) = pts.first() else { return Crossing::NoData };
+    if first.2 <= log10_level {
+        return Crossing::AtFirst { m: first.0, log10_x: first.1 };
+    }
+    for w in pts.windows(2) {
+        let ((m0, x0, e0), (m1, x1, e1)) = (w[0], w[1]);
+        if e1 <= log10_level {
+            let f = (log10_level - e0) / (e1 - e0);
+            return Crossing::Between { m: m0, m_next: m1, log10_x: x0 + f * (x1 - x0) };
+        }
+    }
+    Crossing::NotReached { min_log10_metric: pts.iter().map(|p| p.2).fold(f64::INFINITY, f64::min) }
 }
 
 /// Points sorted by x, as one curve.
@@ -472,11 +534,18 @@ where
 }
 
 fn save(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
+    if let Figure::Table { markdown, csv, .. } = fig {
+        let md = PathBuf::from(format!("{}.md", stem.display()));
+        let cs = PathBuf::from(format!("{}.csv", stem.display()));
+        std::fs::write(&md, markdown).with_context(|| format!("cannot write {}", md.display()))?;
+        std::fs::write(&cs, csv).with_context(|| format!("cannot write {}", cs.display()))?;
+        return Ok(vec![md, cs]);
+    }
     ensure_font();
     let png = PathBuf::from(format!("{}.png", stem.display()));
     let svg = PathBuf::from(format!("{}.svg", stem.display()));
     let size = match fig {
-        Figure::Lines(_) | Figure::Bars(_) => (900, 600),
+        Figure::Lines(_) | Figure::Bars(_) | Figure::Table { .. } => (900, 600),
         Figure::Scatter(p) => {
             let n = p.panels.len().max(1);
             let cols = (n as f64).sqrt().ceil() as u32;
@@ -490,6 +559,7 @@ fn save(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
             Figure::Lines(p) => draw_line_plot(&root, p)?,
             Figure::Scatter(p) => draw_scatter(&root, p)?,
             Figure::Bars(p) => draw_bars(&root, p)?,
+            Figure::Table { .. } => unreachable!("tables are written above"),
         }
     }
     {
@@ -498,6 +568,7 @@ fn save(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
             Figure::Lines(p) => draw_line_plot(&root, p)?,
             Figure::Scatter(p) => draw_scatter(&root, p)?,
             Figure::Bars(p) => draw_bars(&root, p)?,
+            Figure::Table { .. } => unreachable!("tables are written above"),
         }
     }
     Ok(vec![png, svg])
@@ -515,6 +586,13 @@ pub fn describe(column: &str) -> String {
         "error" => "relative error |∇²f_c − ∇²f_a| / (80π²)".into(),
         "k" => "disorder k".into(),
         "cells" => "cells per side n (s = 1/n)".into(),
+        "eta_over_d" => "left-wall elevation η / d".into(),
+        "eta_analytic_over_d" => "linear-theory left-wall elevation η_a / d".into(),
+        "eta_quarter_over_d" => "elevation η / d at the quarter column".into(),
+        "e_r_eta_quarter" => "elevation error at the quarter column".into(),
+        "e_r_eta" => "elevation error E_rη (mean |η − η_a| / d)".into(),
+        "runup_left_over_d" => "left-wall run-up / d".into(),
+        c if c.starts_with("p_left_") => format!("{} / (ρ g d)", c.replace('_', " ")),
         c if c.starts_with('p') && c.len() <= 3 => format!("{c} / (ρ g H)"),
         c => c.replace('_', " "),
     }
@@ -603,7 +681,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                                 references.push(Curve {
                                     label: o.label,
                                     points: o.points,
-                                    style: Style::Markers,
+                                    style: if o.line { Style::Line } else { Style::Markers },
                                     bars: Vec::new(),
                                 });
                             }
@@ -721,6 +799,20 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                 };
                 (Figure::Bars(plot), name.clone().unwrap_or_else(|| format!("histogram_{column}")))
             }
+            FigureSpec::LevelCrossing {
+                metric,
+                log10_level,
+                x,
+                reference,
+                reference_label,
+                filter,
+                name,
+            } => {
+                let (table, rows) =
+                    crossing_table(&ok, metric, *log10_level, *x, reference, reference_label, filter);
+                let default = format!("{}_{metric}", if *x == CrossingAxis::Cpu { "cpu_at" } else { "s_at" });
+                (table_figure(table, rows), name.clone().unwrap_or(default))
+            }
             FigureSpec::Snapshot { time, filter, name } => {
                 let mut panels = Vec::new();
                 let mut sel: Vec<&&JobRecord> = ok.iter().filter(|r| matches(r, filter)).collect();
@@ -766,6 +858,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
             Figure::Lines(p) => p.curves.is_empty(),
             Figure::Scatter(p) => p.panels.is_empty(),
             Figure::Bars(p) => p.sets.is_empty(),
+            Figure::Table { rows, .. } => *rows == 0,
         };
         if empty {
             eprintln!("figure {stem}: no data (no finished job matches), skipped");
@@ -774,6 +867,99 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
         files.extend(save(&fig, &dir.join(&stem)).with_context(|| format!("figure {stem}"))?);
     }
     Ok(files)
+}
+
+/// A table's text as a figure: (markdown, csv) and its row count.
+fn table_figure(table: (String, String), rows: usize) -> Figure {
+    Figure::Table { markdown: table.0, csv: table.1, rows }
+}
+
+/// The `level_crossing` table: per method, jobs grouped by particle count (metric and x averaged
+/// over the jobs of one count), then [`level_crossing`]. Returns ((markdown, csv), the number of
+/// methods with data); methods with only a reference value get a row too.
+fn crossing_table(
+    ok: &[&JobRecord],
+    metric: &str,
+    log10_level: f64,
+    axis: CrossingAxis,
+    reference: &std::collections::BTreeMap<String, f64>,
+    reference_label: &Option<String>,
+    filter: &Mapping,
+) -> ((String, String), usize) {
+    let mut methods: Vec<&str> = ok.iter().map(|r| r.method.as_str()).collect();
+    methods.extend(reference.keys().map(String::as_str));
+    methods.sort();
+    methods.dedup();
+    let (what, unit) = match axis {
+        CrossingAxis::S => ("s", "m"),
+        CrossingAxis::Cpu => ("CPU", "s"),
+    };
+    let fmt = |v: Option<f64>, digits: usize| v.map_or("–".to_string(), |v| format!("{v:.digits$}"));
+    let mut md = format!(
+        "{what} at which {metric} first falls to 10^{log10_level} (= {:.3e}) as M grows\n\n",
+        10f64.powf(log10_level)
+    );
+    md.push_str(&format!(
+        "Interpolated linearly in log10 {what} against log10 {metric} between the two particle counts that \
+         bracket the level (jobs of one particle count averaged){}.\n\n",
+        reference_label.as_ref().map(|l| format!("; reference: {l}")).unwrap_or_default()
+    ));
+    md.push_str(&format!(
+        "| method | log10 {what} | {what} ({unit}) | reference log10 {what} | reference {what} ({unit}) | between M | note |\n|---|---|---|---|---|---|---|\n"
+    ));
+    let mut csv = format!("method,log10_{what},{what}_{unit},reference_log10_{what},between_m,next_m,note\n");
+    let mut rows = 0;
+    for m in methods {
+        let mut by_m: std::collections::BTreeMap<usize, (f64, f64, usize)> = Default::default();
+        for r in ok.iter().filter(|r| r.method == m && matches(r, filter)) {
+            let Some(e) = r.metrics.get(metric).copied().flatten() else { continue };
+            let x = match axis {
+                CrossingAxis::S => r.s,
+                CrossingAxis::Cpu => r.cpu_s,
+            };
+            let g = by_m.entry(r.fluid_particles).or_insert((0.0, 0.0, 0));
+            *g = (g.0 + x, g.1 + e, g.2 + 1);
+        }
+        let pts: Vec<(usize, f64, f64)> =
+            by_m.iter().map(|(&k, &(x, e, n))| (k, x / n as f64, e / n as f64)).collect();
+        let (log_x, bracket, note) = match level_crossing(&pts, log10_level) {
+            Crossing::Between { m, m_next, log10_x } => (Some(log10_x), Some((m, m_next)), String::new()),
+            Crossing::AtFirst { m, log10_x } => (
+                Some(log10_x),
+                Some((m, m)),
+                format!("already at or below the level at the smallest M = {m}: a bound"),
+            ),
+            Crossing::NotReached { min_log10_metric } => {
+                (None, None, format!("not reached; smallest log10 {metric} = {min_log10_metric:.3}"))
+            }
+            Crossing::NoData => (None, None, "no finished job".to_string()),
+        };
+        if !pts.is_empty() {
+            rows += 1;
+        }
+        let refv = reference.get(m).copied();
+        let bracket_text = bracket.map_or("–".to_string(), |(a, b)| format!("{a}–{b}"));
+        let lin = |v: Option<f64>| match axis {
+            CrossingAxis::S => fmt(v.map(|v| 10f64.powf(v)), 4),
+            CrossingAxis::Cpu => fmt(v.map(|v| 10f64.powf(v)), 0),
+        };
+        md.push_str(&format!(
+            "| {m} | {} | {} | {} | {} | {bracket_text} | {note} |\n",
+            fmt(log_x, 2),
+            lin(log_x),
+            fmt(refv, 2),
+            lin(refv)
+        ));
+        csv.push_str(&format!(
+            "{m},{},{},{},{},{},\"{note}\"\n",
+            log_x.map_or(String::new(), |v| format!("{v}")),
+            log_x.map_or(String::new(), |v| format!("{}", 10f64.powf(v))),
+            refv.map_or(String::new(), |v| format!("{v}")),
+            bracket.map_or(String::new(), |b| b.0.to_string()),
+            bracket.map_or(String::new(), |b| b.1.to_string()),
+        ));
+    }
+    ((md, csv), rows)
 }
 
 /// Read the summary table's records back (for `plot` and `status`): from the job directories

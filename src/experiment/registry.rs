@@ -7,6 +7,7 @@ use serde_yaml::{Mapping, Value};
 
 use crate::cases::dam_break::{DamBreak, DamBreakParams};
 use crate::cases::laplacian_patch::{LaplacianPatch, LaplacianPatchParams};
+use crate::cases::sloshing::{SloshingSmall, SloshingSmallParams, SloshingViolent, SloshingViolentParams};
 use crate::cases::still_water::{StillWater, StillWaterParams};
 use crate::cases::Case;
 use crate::methods::projection::{Projection, ProjectionParams};
@@ -14,7 +15,8 @@ use crate::methods::wcsph::{Wcsph, WcsphParams};
 use crate::methods::Method;
 
 /// Case names, as written in experiment files.
-pub const CASES: &[&str] = &["dam_break", "still_water", "laplacian_patch"];
+pub const CASES: &[&str] =
+    &["dam_break", "still_water", "sloshing_small", "sloshing_violent", "laplacian_patch"];
 
 /// Cases without a time loop: their jobs take no method, dt or t_end.
 pub fn is_static_case(name: &str) -> bool {
@@ -58,6 +60,8 @@ pub fn case_defaults(name: &str) -> Option<Mapping> {
     Some(match name {
         "dam_break" => to_mapping(&DamBreakParams::default()),
         "still_water" => to_mapping(&StillWaterParams::default()),
+        "sloshing_small" => to_mapping(&SloshingSmallParams::default()),
+        "sloshing_violent" => to_mapping(&SloshingViolentParams::default()),
         "laplacian_patch" => to_mapping(&LaplacianPatchParams::default()),
         _ => return None,
     })
@@ -68,6 +72,8 @@ pub fn resolve_case(name: &str, params: &Mapping) -> Result<Mapping, ParamError>
     match name {
         "dam_break" => resolve::<DamBreakParams>(params).map(|r| r.1),
         "still_water" => resolve::<StillWaterParams>(params).map(|r| r.1),
+        "sloshing_small" => resolve::<SloshingSmallParams>(params).map(|r| r.1),
+        "sloshing_violent" => resolve::<SloshingViolentParams>(params).map(|r| r.1),
         "laplacian_patch" => resolve::<LaplacianPatchParams>(params).map(|r| r.1),
         _ => Err(ParamError { path: String::new(), message: format!("unknown case `{name}`") }),
     }
@@ -78,6 +84,8 @@ pub fn make_case(name: &str, params: &Mapping) -> Result<Box<dyn Case>, ParamErr
     Ok(match name {
         "dam_break" => Box::new(DamBreak { params: resolve(params)?.0 }),
         "still_water" => Box::new(StillWater { params: resolve(params)?.0 }),
+        "sloshing_small" => Box::new(SloshingSmall { params: resolve(params)?.0 }),
+        "sloshing_violent" => Box::new(SloshingViolent { params: resolve(params)?.0 }),
         "laplacian_patch" => Box::new(LaplacianPatch { params: resolve(params)?.0 }),
         _ => return Err(ParamError { path: String::new(), message: format!("unknown case `{name}`") }),
     })

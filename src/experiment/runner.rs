@@ -186,8 +186,13 @@ fn execute_inner(
     record.max_residual = t.max_residual;
     record.mipps =
         if t.wall > 0.0 { record.fluid_particles as f64 * out.steps as f64 / t.wall / 1e6 } else { 0.0 };
-    for (name, v) in case.metrics(&out.series) {
+    let mut series = out.series;
+    for (name, v) in case.metrics(&series) {
         record.metrics.insert(name, v.is_finite().then_some(v));
+    }
+    for (name, column) in case.reference_columns(&series) {
+        series.names.push(name);
+        series.values.push(column);
     }
     match out.error {
         None => {
@@ -198,7 +203,7 @@ fn execute_inner(
             record.reason = e.to_string();
         }
     }
-    Ok((Some(out.series), out.snapshots, Vec::new()))
+    Ok((Some(series), out.snapshots, Vec::new()))
 }
 
 /// CPU seconds of the threads running this job: the caller's thread when serial, else the

@@ -124,6 +124,30 @@ pub enum FigureSpec {
         #[serde(default)]
         name: Option<String>,
     },
+    /// A table (Markdown and CSV), per method: the spacing s or the CPU time at which a metric
+    /// first falls to `10^log10_level` as the particle count grows, interpolated linearly in
+    /// log10(x)–log10(metric) between the two particle counts that bracket the level, printed
+    /// beside reference values (docs/experiments.md).
+    LevelCrossing {
+        /// Metric (summary column).
+        metric: String,
+        /// log10 of the level.
+        log10_level: f64,
+        /// What to report: `s` or `cpu`.
+        x: CrossingAxis,
+        /// Reference log10 x per method (e.g. the paper's), printed beside.
+        #[serde(default)]
+        reference: BTreeMap<String, f64>,
+        /// Where the reference values come from (table caption).
+        #[serde(default)]
+        reference_label: Option<String>,
+        /// Keep only jobs with these parameter values.
+        #[serde(default)]
+        filter: Mapping,
+        /// File stem.
+        #[serde(default)]
+        name: Option<String>,
+    },
     /// Particles at the snapshot nearest `time` (t~), coloured by pressure, one panel per job.
     Snapshot {
         /// t~ of the snapshot.
@@ -139,6 +163,16 @@ pub enum FigureSpec {
 
 fn yes() -> bool {
     true
+}
+
+/// The quantity a [`FigureSpec::LevelCrossing`] table reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CrossingAxis {
+    /// Particle spacing s (m).
+    S,
+    /// CPU seconds of the job.
+    Cpu,
 }
 
 /// What to record.
@@ -173,6 +207,9 @@ struct MethodEntry {
     dt: Option<f64>,
     #[serde(default)]
     params: Mapping,
+    /// Values of experiment axes for this method only (replacing the axis' values for it).
+    #[serde(default)]
+    axes: Mapping,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -447,25 +484,15 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
         return Err(cx.err_value("name", "must be a non-empty name without slashes or a leading dot"));
     }
     let static_case = registry::is_static_case(&raw.case.name);
-    let t_end = match (raw.t_end, static_case) {
-        (Some(t), false) => {
-            positive(cx, "t_end", t)?;
-            t
-        }
-        (None, false) => return Err(cx.err("", "missing field `t_end`")),
+    // the run length: `t_end`, or the case's own duration parameter (checked per job below)
+    match (raw.t_end, static_case) {
+        (Some(t), false) => positive(cx, "t_end", t)?,
         (Some(_), true) => {
             return Err(cx.err("t_end", format!("case `{}` has no time loop: remove `t_end`", raw.case.name)))
         }
-        (None, true) => 0.0,
-    };
-    positive(cx, "outputs.interval", raw.outputs.interval)?;
-    for (k, &t) in raw.outputs.snapshots.iter().enumerate() {
-        if !(t >= 0.0 && t <= t_end) {
-            return Err(
-                cx.err_value(&format!("outputs.snapshots[{k}]"), format!("must lie in [0, t_end], got {t}"))
-            );
-        }
+        (None, _) => {}
     }
+    positive(cx, "outputs.interval", raw.outputs.interval)?;
     // case
     let case_name = raw.case.name.as_str();
     let Some(case_defaults) = registry::case_defaults(case_name) else {
@@ -493,7 +520,9 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
     for (k, v) in raw.methods.iter().enumerate() {
         let path = format!("methods[{k}]");
         let entry = match v {
-            Value::String(name) => MethodEntry { name: name.clone(), dt: None, params: Mapping::new() },
+            Value::String(name) => {
+                MethodEntry { name: name.clone(), dt: None, params: Mapping::new(), axes: Mapping::new() }
+            }
             Value::Mapping(_) => {
                 serde_path_to_error::deserialize::<_, MethodEntry>(v.clone()).map_err(|e| {
                     let p = e.path().to_string();
@@ -582,6 +611,46 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
         }
         axes.push((key.to_string(), values.clone(), target));
     }
+    // per-method axis values: `methods[k].axes.<axis>` replaces that axis' values for method k
+    let mut overrides: Vec<Vec<Option<Vec<Value>>>> = Vec::new();
+    for (k, m) in methods.iter().enumerate() {
+        let mut mine: Vec<Option<Vec<Value>>> = vec![None; axes.len()];
+        for (key, v) in &m.axes {
+            let key = key.as_str().unwrap_or("");
+            let key = if key == "M" { "particles" } else { key };
+            let path = format!("methods[{k}].axes.{key}");
+            let Some(a) = axes.iter().position(|x| x.0 == key) else {
+                return Err(cx.err(
+                    &path,
+                    format!(
+                        "`{key}` is not an axis of the experiment{}: a method's `axes` only replace the values of axes given under `axes`",
+                        did_you_mean(key, axes.iter().map(|a| a.0.as_str()))
+                    ),
+                ));
+            };
+            if raw.zip.iter().flatten().any(|n| n == key || (n == "M" && key == "particles")) {
+                return Err(
+                    cx.err(&path, format!("axis `{key}` is zipped: it cannot take other values per method"))
+                );
+            }
+            let Value::Sequence(values) = v else {
+                return Err(cx.err_value(&path, "an axis is a list of values"));
+            };
+            if values.is_empty() {
+                return Err(cx.err_value(&path, "an axis needs at least one value"));
+            }
+            if axes[a].2 == Target::Dt {
+                for (i, x) in values.iter().enumerate() {
+                    let Some(f) = x.as_f64() else {
+                        return Err(cx.err_value(&format!("{path}[{i}]"), "dt must be a number"));
+                    };
+                    positive(cx, &format!("{path}[{i}]"), f)?;
+                }
+            }
+            mine[a] = Some(values.clone());
+        }
+        overrides.push(mine);
+    }
     // zip groups: factors of the product
     let mut factor_of: Vec<Option<usize>> = vec![None; axes.len()];
     for (g, group) in raw.zip.iter().enumerate() {
@@ -638,9 +707,16 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
     let mut jobs: Vec<Job> = Vec::new();
     let mut seen_ids: BTreeMap<String, usize> = BTreeMap::new();
     if static_case {
-        methods.push(MethodEntry { name: String::new(), dt: Some(1.0), params: Mapping::new() });
+        methods.push(MethodEntry {
+            name: String::new(),
+            dt: Some(1.0),
+            params: Mapping::new(),
+            axes: Mapping::new(),
+        });
     }
-    for m in &methods {
+    for (mi, m) in methods.iter().enumerate() {
+        let values_of =
+            |a: usize| -> &Vec<Value> { overrides.get(mi).and_then(|o| o[a].as_ref()).unwrap_or(&axes[a].1) };
         let applies = |a: usize| match axes[a].2 {
             Target::Dt | Target::Case => true,
             Target::Method => method_keys.get(&m.name).is_some_and(|ks| ks.iter().any(|k| *k == axes[a].0)),
@@ -650,7 +726,7 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             .map(|f| f.iter().copied().filter(|&a| applies(a)).collect::<Vec<_>>())
             .filter(|f| !f.is_empty())
             .collect();
-        let sizes: Vec<usize> = my_factors.iter().map(|f| axes[f[0]].1.len()).collect();
+        let sizes: Vec<usize> = my_factors.iter().map(|f| values_of(f[0]).len()).collect();
         let total: usize = sizes.iter().product();
         for combo in 0..total {
             // mixed-radix digits, last factor fastest
@@ -666,8 +742,8 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             let mut axis_values = Vec::new();
             for (f, &d) in my_factors.iter().zip(&digits) {
                 for &a in f {
-                    let (name, values, target) = &axes[a];
-                    let v = values[d].clone();
+                    let (name, _, target) = &axes[a];
+                    let v = values_of(a)[d].clone();
                     match target {
                         Target::Dt => dt = v.as_f64(),
                         Target::Case => {
@@ -683,7 +759,11 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             let value_path = |name: &str| -> String {
                 let a = axes.iter().position(|x| x.0 == name).unwrap();
                 let f = my_factors.iter().position(|f| f.contains(&a)).unwrap();
-                format!("axes.{name}[{}]", digits[f])
+                if overrides.get(mi).is_some_and(|o| o[a].is_some()) {
+                    format!("methods[{mi}].axes.{name}[{}]", digits[f])
+                } else {
+                    format!("axes.{name}[{}]", digits[f])
+                }
             };
             let auto = case_params.get("wall_offset").is_none_or(|v| v.as_str() == Some("auto"));
             if case_defaults.contains_key("wall_offset") && auto {
@@ -723,6 +803,30 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
                     format!("case.params.{field}")
                 };
                 return Err(cx.err_value(&path, msg));
+            }
+            let t_end = match (raw.t_end, case.duration()) {
+                _ if static_case => 0.0,
+                (Some(t), None) => t,
+                (None, Some(d)) => d,
+                (None, None) => return Err(cx.err("", "missing field `t_end`")),
+                (Some(_), Some(_)) => {
+                    return Err(cx.err(
+                        "t_end",
+                        format!(
+                            "case `{case_name}` sets its own run length from its parameters (docs/experiments.md): remove `t_end`"
+                        ),
+                    ))
+                }
+            };
+            if !static_case {
+                for (k, &t) in raw.outputs.snapshots.iter().enumerate() {
+                    if !(t >= 0.0 && t <= t_end) {
+                        return Err(cx.err_value(
+                            &format!("outputs.snapshots[{k}]"),
+                            format!("must lie in [0, t_end = {t_end}], got {t}"),
+                        ));
+                    }
+                }
             }
             let Some(dt) = dt else {
                 return Err(cx.err(
@@ -769,6 +873,7 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             | FigureSpec::ErrorVsCpu { filter, .. }
             | FigureSpec::MetricVsParameter { filter, .. }
             | FigureSpec::Histogram { filter, .. }
+            | FigureSpec::LevelCrossing { filter, .. }
             | FigureSpec::Snapshot { filter, .. } => filter,
         };
         for key in filter.keys() {

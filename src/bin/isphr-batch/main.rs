@@ -149,6 +149,10 @@ fn plot(path: &Path) -> Result<ExitCode> {
     for f in &files {
         println!("{}", f.display());
     }
+    // tables (level_crossing) are short: print them too
+    for f in files.iter().filter(|f| f.extension().is_some_and(|e| e == "md")) {
+        println!("\n{}", std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?);
+    }
     Ok(ExitCode::SUCCESS)
 }
 

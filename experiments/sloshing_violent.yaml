@@ -1,0 +1,39 @@
+# Violent sway sloshing (docs/method.md §12.5, Figs. 21–23): tank L = 0.6 m × h = 0.3 m (closed), water
+# d = 0.12 m, X_s = a0(1 − cos ωt) with a0 = 0.05 m and T = 1.5 s (ω/ω1 = 0.783), 10 forcing periods
+# (the case's `periods`; t~ = t·sqrt(g/d), T~ = 13.562, so t~_end = 135.62), in the tank frame.
+# Probes: left-wall pressure at 0.1 m and 0.05 m (p/(ρ0 g d)) and the left-wall run-up; free-surface and
+# pressure snapshots over the ninth period. Summary per sensor: peak pressure, impacts, impact period
+# (in forcing periods) and mean impact peak (definitions in docs/experiments.md).
+# Cost: long. WCSPH at its paper step (dt~ 0.000313, 433 600 steps) is about 0.9 µs per particle-step:
+# ≈ 1 500 CPU s at M = 2880 to ≈ 4 000 s at M = 8820 (see docs/experiments.md); run on a cluster or
+# pick M with `--shard`/axes.
+name: sloshing_violent
+description: violent sway sloshing, a0 = 0.05 m, T = 1.5 s, 10 periods, WCSPH/ISPH/CISPH2 × M = 2880…8820
+case:
+  name: sloshing_violent
+# alpha: 0 — with the paper's α = 0.1 the projection runs of this reconstruction diverge (docs/experiments.md)
+methods:
+  - wcsph
+  - {name: isph, params: {alpha: 0.0}}
+  - {name: cisph2, params: {alpha: 0.0}}
+  # - isph_r          # ISPH_R (dt~ 0.008, the paper's step for this case) once the method is in the build
+axes:
+  particles: [2880, 4500, 6480, 8820]
+outputs:
+  interval: 0.01
+  snapshots: [108.5, 111.89, 115.28, 118.67, 122.06]   # t/T = 8, 8.25, 8.5, 8.75, 9
+figures:
+  # Fig. 21: free-surface profiles at M = 2880, 4500, 8820 (particles coloured by pressure) and probe histories
+  - {kind: snapshot, time: 111.89, filter: {particles: [2880, 4500, 8820]}, name: fig21a_t8.25T}
+  - {kind: snapshot, time: 115.28, filter: {particles: [2880, 4500, 8820]}, name: fig21a_t8.5T}
+  - {kind: time_history, probe: p_left_100mm, filter: {method: cisph2}, name: fig21b_p100_cisph2_by_m}
+  - {kind: time_history, probe: p_left_100mm, filter: {method: wcsph}, name: fig21b_p100_wcsph_by_m}
+  - {kind: time_history, probe: p_left_50mm, filter: {method: cisph2}, name: fig21b_p50_cisph2_by_m}
+  # Fig. 22: pressure fields, CISPH2 against ISPH_R at M = 8820
+  - {kind: snapshot, time: 115.28, filter: {particles: 8820, method: [cisph2, isph_r]}, name: fig22_pressure_m8820}
+  # Fig. 23: the sensor at 0.1 m for the methods (no experimental record is in data/reference)
+  - {kind: time_history, probe: p_left_100mm, filter: {particles: 8820}, name: fig23_p100_m8820}
+  - {kind: time_history, probe: p_left_50mm, filter: {particles: 8820}, name: fig23_p50_m8820}
+  - {kind: time_history, probe: runup_left_over_d, filter: {particles: 8820}, name: runup_m8820}
+  - {kind: metric_vs_parameter, metric: p_left_100mm_impact_period, x: particles, log_y: false, name: impact_period_vs_m}
+  - {kind: metric_vs_parameter, metric: p_left_100mm_impact_peak_mean, x: particles, log_y: false, name: impact_peak_vs_m}
