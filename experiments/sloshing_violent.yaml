@@ -1,12 +1,14 @@
 # Violent sway sloshing (docs/method.md §12.5, Figs. 21–23): tank L = 0.6 m × h = 0.3 m (closed), water
 # d = 0.12 m, X_s = a0(1 − cos ωt) with a0 = 0.05 m and T = 1.5 s (ω/ω1 = 0.783), 10 forcing periods
 # (the case's `periods`; t~ = t·sqrt(g/d), T~ = 13.562, so t~_end = 135.62), in the tank frame.
-# Probes: left-wall pressure at 0.1 m and 0.05 m (p/(ρ0 g d)) and the left-wall run-up; free-surface and
-# pressure snapshots over the ninth period. Summary per sensor: peak pressure, impacts, impact period
-# (in forcing periods) and mean impact peak (definitions in docs/experiments.md).
+# Probes: left-wall pressure at 0.1 m and 0.05 m (p/(ρ0 g d)), each twice: from the wall particles
+# (`p_left_100mm`, as in the dam break) and from the fluid at the wall (`p_left_100mm_fluid`, a Shepard
+# average; WCSPH's dry wall particles keep stale densities, docs/experiments.md), and the left-wall
+# run-up; free-surface and pressure snapshots over the ninth period. Summary per pressure column: peak
+# pressure, impacts, impact period (in forcing periods) and mean impact peak (docs/experiments.md).
 # Cost: long. WCSPH at its paper step (dt~ 0.000313, 433 600 steps) is about 0.9 µs per particle-step:
-# ≈ 1 500 CPU s at M = 2880 to ≈ 4 000 s at M = 8820 (see docs/experiments.md); run on a cluster or
-# pick M with `--shard`/axes.
+# ≈ 1 700 CPU s at M = 2880 to ≈ 4 500 s at M = 8820 (see docs/experiments.md); run on a cluster or
+# pick the particle counts with a method entry's `axes`.
 name: sloshing_violent
 description: violent sway sloshing, a0 = 0.05 m, T = 1.5 s, 10 periods, WCSPH/ISPH/CISPH2 × M = 2880…8820
 case:
@@ -27,13 +29,15 @@ figures:
   - {kind: snapshot, time: 111.89, filter: {particles: [2880, 4500, 8820]}, name: fig21a_t8.25T}
   - {kind: snapshot, time: 115.28, filter: {particles: [2880, 4500, 8820]}, name: fig21a_t8.5T}
   - {kind: time_history, probe: p_left_100mm, filter: {method: cisph2}, name: fig21b_p100_cisph2_by_m}
-  - {kind: time_history, probe: p_left_100mm, filter: {method: wcsph}, name: fig21b_p100_wcsph_by_m}
+  - {kind: time_history, probe: p_left_100mm_fluid, filter: {method: wcsph}, name: fig21b_p100_fluid_wcsph_by_m}
   - {kind: time_history, probe: p_left_50mm, filter: {method: cisph2}, name: fig21b_p50_cisph2_by_m}
   # Fig. 22: pressure fields, CISPH2 against ISPH_R at M = 8820
   - {kind: snapshot, time: 115.28, filter: {particles: 8820, method: [cisph2, isph_r]}, name: fig22_pressure_m8820}
   # Fig. 23: the sensor at 0.1 m for the methods (no experimental record is in data/reference)
   - {kind: time_history, probe: p_left_100mm, filter: {particles: 8820}, name: fig23_p100_m8820}
+  - {kind: time_history, probe: p_left_100mm_fluid, filter: {particles: 8820}, name: fig23_p100_fluid_m8820}
   - {kind: time_history, probe: p_left_50mm, filter: {particles: 8820}, name: fig23_p50_m8820}
   - {kind: time_history, probe: runup_left_over_d, filter: {particles: 8820}, name: runup_m8820}
   - {kind: metric_vs_parameter, metric: p_left_100mm_impact_period, x: particles, log_y: false, name: impact_period_vs_m}
   - {kind: metric_vs_parameter, metric: p_left_100mm_impact_peak_mean, x: particles, log_y: false, name: impact_peak_vs_m}
+  - {kind: metric_vs_parameter, metric: p_left_100mm_fluid_impact_peak_mean, x: particles, log_y: false, name: impact_peak_fluid_vs_m}

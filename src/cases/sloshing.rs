@@ -526,6 +526,13 @@ pub fn impacts(t: &[f64], q: &[f64], t0: f64, threshold: f64, merge_gap: f64) ->
 impl SloshingViolent {
     /// Probe: highest fluid particle within one spacing of the left wall, plus s/2, over d (run-up).
     pub const RUNUP: &'static str = "runup_left_over_d";
+    /// Suffix of a sensor's second column: the fluid's pressure at the sensor point on the wall
+    /// (Shepard average of the fluid particles, `ProbeKind::FluidPressure`), beside the wall
+    /// particles' interpolated pressure in the column named after the sensor.
+    pub const FLUID_SUFFIX: &'static str = "_fluid";
+    /// Kernel weight Σ W V below which the fluid-side sensor reads 0 (dry): a fifth of the
+    /// half-space value 0.5 at a wetted wall.
+    pub const DRY_WEIGHT: f64 = 0.1;
 
     /// Forcing frequency ω = 2π/T (rad/s).
     pub fn omega(&self) -> f64 {
@@ -572,10 +579,10 @@ impl Case for SloshingViolent {
                 reason: format!("must be zero or positive, got {}", q.a0),
             });
         }
-        if !(q.impact_skip_periods >= 0.0 && q.impact_skip_periods < q.periods) {
+        if !(q.impact_skip_periods >= 0.0 && q.impact_skip_periods.is_finite()) {
             return Err(CaseError::Invalid {
                 field: "impact_skip_periods".into(),
-                reason: format!("must lie in [0, periods), got {}", q.impact_skip_periods),
+                reason: format!("must be zero or positive, got {}", q.impact_skip_periods),
             });
         }
         for (k, s) in q.sensors.iter().enumerate() {
@@ -602,10 +609,20 @@ impl Case for SloshingViolent {
             kind: ProbeKind::ColumnHeight { x_wall: 0.0, inward: 1.0, y0: 0.0 },
             scale: q.depth,
         }];
+        let kernel = crate::core::kernel::CubicSpline::from_spacing(b.s, q.h_over_s);
         for s in &q.sensors {
             probes.push(Probe {
                 name: s.name.clone(),
                 kind: ProbeKind::WallPressure { wall: b.layout.left_wall.clone(), y: s.height },
+                scale: q.rho0 * q.g * q.depth,
+            });
+            probes.push(Probe {
+                name: format!("{}{}", s.name, Self::FLUID_SUFFIX),
+                kind: ProbeKind::FluidPressure {
+                    point: [0.0, s.height],
+                    kernel,
+                    min_weight: Self::DRY_WEIGHT,
+                },
                 scale: q.rho0 * q.g * q.depth,
             });
         }
@@ -624,7 +641,8 @@ impl Case for SloshingViolent {
         Some(self.params.periods * self.period_tilde())
     }
 
-    /// Per sensor `<name>`: `<name>_peak` (largest p/(ρ0 g d) over the run), and over
+    /// Per sensor column `<name>` (the wall particles' pressure, and `<name>_fluid`, the fluid's):
+    /// `<name>_peak` (largest p/(ρ0 g d) over the run), and over
     /// t~ ≥ `impact_skip_periods`·T~, with q = p/(ρ0 g d) − (d − y_sensor)/d the excess over the
     /// still hydrostatic value: `<name>_impacts` (impacts found by [`impacts`] with
     /// `impact_threshold` and runs merged when closer than T~/4), `<name>_impact_period` (mean
@@ -635,16 +653,18 @@ impl Case for SloshingViolent {
         let tt = self.period_tilde();
         let mut out = Vec::new();
         for s in &q.sensors {
-            let Some(p) = series.column(&s.name) else { continue };
-            let peak = p.iter().copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max);
-            out.push((format!("{}_peak", s.name), peak));
-            let p_static = (q.depth - s.height).max(0.0) / q.depth;
-            let excess: Vec<f64> = p.iter().map(|v| v - p_static).collect();
-            let imp =
-                impacts(&series.t_tilde, &excess, q.impact_skip_periods * tt, q.impact_threshold, 0.25 * tt);
-            out.push((format!("{}_impacts", s.name), imp.peaks.len() as f64));
-            out.push((format!("{}_impact_period", s.name), imp.period() / tt));
-            out.push((format!("{}_impact_peak_mean", s.name), imp.mean_peak() + p_static));
+            for name in [s.name.clone(), format!("{}{}", s.name, Self::FLUID_SUFFIX)] {
+                let Some(p) = series.column(&name) else { continue };
+                let peak = p.iter().copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max);
+                out.push((format!("{name}_peak"), peak));
+                let p_static = (q.depth - s.height).max(0.0) / q.depth;
+                let excess: Vec<f64> = p.iter().map(|v| v - p_static).collect();
+                let t0 = q.impact_skip_periods * tt;
+                let imp = impacts(&series.t_tilde, &excess, t0, q.impact_threshold, 0.25 * tt);
+                out.push((format!("{name}_impacts"), imp.peaks.len() as f64));
+                out.push((format!("{name}_impact_period"), imp.period() / tt));
+                out.push((format!("{name}_impact_peak_mean"), imp.mean_peak() + p_static));
+            }
         }
         out
     }
@@ -807,10 +827,16 @@ mod tests {
         let c = SloshingViolent { params: SloshingViolentParams::default() };
         let setup = c.setup().unwrap();
         let names: Vec<&str> = setup.probes.iter().map(|p| p.name.as_str()).collect();
-        assert_eq!(names, ["runup_left_over_d", "p_left_100mm", "p_left_50mm"]);
-        // hydrostatic start: p at 0.05 m interpolated between wall particles at ρ g (d − y)
-        let p = setup.probes[2].measure(&setup.particles, setup.s);
-        assert!((p - (0.12 - 0.05) / 0.12).abs() < 1e-12, "{p}");
+        assert_eq!(
+            names,
+            ["runup_left_over_d", "p_left_100mm", "p_left_100mm_fluid", "p_left_50mm", "p_left_50mm_fluid"]
+        );
+        // hydrostatic start: p at 0.05 m interpolated between wall particles at ρ g (d − y), and the
+        // fluid's Shepard average there (one-sided support, symmetric in y: exact for p linear in y)
+        for k in [3, 4] {
+            let p = setup.probes[k].measure(&setup.particles, setup.s);
+            assert!((p - (0.12 - 0.05) / 0.12).abs() < 1e-12, "{}: {p}", names[k]);
+        }
         // 10 periods of 1.5 s in t~ = t·sqrt(g/d)
         assert!((c.duration().unwrap() - 15.0 / (0.12f64 / 9.81).sqrt()).abs() < 1e-9);
         let bad = SloshingViolent {

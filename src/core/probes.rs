@@ -6,6 +6,7 @@
 //! is the linear interpolation between the wall particles that bracket the probe height [C].
 //! Imports core only.
 
+use super::kernel::CubicSpline;
 use super::particles::{Kind, Particles};
 
 /// What a probe measures.
@@ -28,6 +29,12 @@ pub enum ProbeKind {
     HeightSpread { particles: Vec<usize> },
     /// Mean pressure over `particles`.
     MeanPressure { particles: Vec<usize> },
+    /// Pressure of the fluid at a point (e.g. on a wall): the Shepard average
+    /// Σ p_j W_j V_j / Σ W_j V_j over fluid particles within the support of `kernel`
+    /// (V_j = m_j/ρ_j); 0 where that weight Σ W_j V_j is below `min_weight` (a dry point).
+    /// Unlike [`ProbeKind::WallPressure`] it reads no wall particle, whose state may be stale
+    /// where the fluid has left (WCSPH's boundary particles keep their density when dry).
+    FluidPressure { point: [f64; 2], kernel: CubicSpline, min_weight: f64 },
 }
 
 /// A named probe with its scaling.
@@ -82,6 +89,27 @@ impl Probe {
             }
             ProbeKind::MeanPressure { particles } => {
                 particles.iter().map(|&i| p.p[i]).sum::<f64>() / particles.len().max(1) as f64
+            }
+            ProbeKind::FluidPressure { point, kernel, min_weight } => {
+                let r2max = kernel.support() * kernel.support();
+                let (mut sw, mut swp) = (0.0, 0.0);
+                for i in 0..p.len() {
+                    if p.kind[i] != Kind::Fluid {
+                        continue;
+                    }
+                    let (dx, dy) = (p.pos[i][0] - point[0], p.pos[i][1] - point[1]);
+                    let r2 = dx * dx + dy * dy;
+                    if r2 < r2max {
+                        let wv = kernel.w(r2.sqrt()) * p.mass[i] / p.rho[i];
+                        sw += wv;
+                        swp += wv * p.p[i];
+                    }
+                }
+                if sw >= *min_weight && sw > 0.0 {
+                    swp / sw
+                } else {
+                    0.0
+                }
             }
             ProbeKind::SurfaceElevation { particles, y_initial } => {
                 if particles.is_empty() {
@@ -200,5 +228,54 @@ impl Snapshot {
             p: keep.iter().map(|&i| p.p[i]).collect(),
             free_surface: keep.iter().map(|&i| p.free_surface[i]).collect(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 20 × 20 lattice of fluid over [0, 1]², spacing 0.05, with p = ρ g (1 − y).
+    fn block() -> Particles {
+        let s = 0.05;
+        let mut p = Particles::with_capacity(400);
+        for j in 0..20 {
+            for i in 0..20 {
+                p.push(
+                    Kind::Fluid,
+                    [(i as f64 + 0.5) * s, (j as f64 + 0.5) * s],
+                    1000.0,
+                    1000.0 * s * s,
+                    [0.0; 2],
+                );
+            }
+        }
+        for i in 0..p.len() {
+            p.p[i] = 1000.0 * 9.81 * (1.0 - p.pos[i][1]);
+        }
+        p
+    }
+
+    #[test]
+    fn fluid_pressure_on_a_wall_reproduces_a_hydrostatic_field() {
+        let p = block();
+        let kernel = CubicSpline::from_spacing(0.05, 1.8);
+        let probe = |point: [f64; 2]| Probe {
+            name: "p".into(),
+            kind: ProbeKind::FluidPressure { point, kernel, min_weight: 0.1 },
+            scale: 1000.0 * 9.81,
+        };
+        // on the wall x = 0 at mid-height: the one-sided support is symmetric in y, so a field
+        // linear in y is reproduced exactly
+        let v = probe([0.0, 0.5]).measure(&p, 0.05);
+        assert!((v - 0.5).abs() < 1e-12, "{v}");
+        // in the interior, at a point between particles, also exact (symmetric support)
+        let v = probe([0.5, 0.5]).measure(&p, 0.05);
+        assert!((v - 0.5).abs() < 1e-12, "{v}");
+        // a point with no fluid within the support is dry
+        assert_eq!(probe([3.0, 0.5]).measure(&p, 0.05), 0.0);
+        // a point at the edge of the support sees a weight below the threshold: dry too
+        let edge = probe([-2.0 * kernel.h + 0.03, 0.5]).measure(&p, 0.05);
+        assert_eq!(edge, 0.0);
     }
 }

@@ -3,8 +3,10 @@
 //!
 //! An experiment names a case with parameters, a list of methods, axes (lists of values for
 //! `particles`, `dt`, or any case or method parameter), `zip` groups of axes that move
-//! together, `t_end`, outputs and figures. Expansion takes, per method, the product of the
-//! axes that apply to it; a method parameter axis multiplies only the methods that have it.
+//! together, `t_end` (unless the case sets its own run length, `Case::duration`), outputs and
+//! figures. Expansion takes, per method, the product of the axes that apply to it (a method
+//! entry may give its own values of an axis); a method parameter axis multiplies only the
+//! methods that have it.
 //! A job's id is a hash of its canonical resolved parameters, not of the file's text.
 
 use std::collections::BTreeMap;
@@ -792,7 +794,11 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             let case =
                 registry::make_case(case_name, &case_resolved).map_err(|e| cx.err("case", e.message))?;
             if let Err(e) = case.validate() {
-                let msg = e.to_string();
+                // the path names the field, so an invalid parameter's message is its reason alone
+                let msg = match &e {
+                    crate::cases::CaseError::Invalid { reason, .. } => reason.clone(),
+                    other => other.to_string(),
+                };
                 let field = match &e {
                     crate::cases::CaseError::NoLattice { .. } => "particles".to_string(),
                     crate::cases::CaseError::Invalid { field, .. } => field.clone(),
