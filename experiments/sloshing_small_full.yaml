@@ -18,7 +18,7 @@ methods:
   - wcsph
   - {name: isph, params: {alpha: 0.0}}
   - {name: cisph2, params: {alpha: 0.0}}
-  # - isph_r          # ISPH_R (dt~ 0.008) once the method is in the build
+  - {name: isph_r, params: {alpha: 0.0}}
 axes:
   particles: [288, 450, 800, 1250, 1800, 3200, 5000, 7200]
 outputs:
@@ -29,7 +29,7 @@ figures:
   - {kind: time_history, probe: eta_over_d, filter: {method: wcsph, particles: [288, 800, 3200, 7200]}, name: fig17_eta_wcsph}
   - {kind: time_history, probe: eta_over_d, filter: {method: isph, particles: [288, 800, 3200, 7200]}, name: fig17_eta_isph}
   - {kind: time_history, probe: eta_over_d, filter: {method: cisph2, particles: [288, 800, 3200, 7200]}, name: fig17_eta_cisph2}
-  # - {kind: time_history, probe: eta_over_d, filter: {method: isph_r, particles: [288, 800, 3200, 7200]}, name: fig17_eta_isph_r}
+  - {kind: time_history, probe: eta_over_d, filter: {method: isph_r, particles: [288, 800, 3200, 7200]}, name: fig17_eta_isph_r}
   # Fig. 18: the methods at M = 800
   - {kind: time_history, probe: eta_over_d, filter: {particles: 800}, name: fig18_eta_m800}
   # Fig. 19: log E_rη against log s; Fig. 20: log E_rη against log CPU time

@@ -18,7 +18,7 @@ methods:
   - wcsph
   - {name: isph, params: {alpha: 0.0}}
   - {name: cisph2, params: {alpha: 0.0}}
-  # - isph_r          # ISPH_R (dt~ 0.008, the paper's step for this case) once the method is in the build
+  - {name: isph_r, params: {alpha: 0.0}}
 axes:
   particles: [2880, 4500, 6480, 8820]
 outputs:
