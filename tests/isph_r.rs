@@ -2,11 +2,13 @@
 //! §14.3 and the neighbour-radius check. Each test prints what it measured and says why its tolerance is
 //! what it is.
 
+mod common;
+use common::hydrostatic_max_error;
+
 use isphr::cases::still_water::{StillWater, StillWaterParams};
 use isphr::cases::tank::WallOffset;
 use isphr::cases::Case;
 use isphr::core::method::Method;
-use isphr::core::particles::Kind;
 use isphr::core::system::StepError;
 use isphr::methods::isph_r::{IsphR, IsphRParams};
 
@@ -35,22 +37,7 @@ fn hydrostatic_error(params: &str) -> (f64, usize) {
     let proj = m.projection_mut().expect("prepared");
     proj.predict_and_solve(&mut sys, dt).unwrap();
     let unknowns = proj.last_solve().unknowns;
-    let p = &sys.particles;
-    let (rho0, g, d) = (case.params.rho0, case.params.g, case.params.depth);
-    let tops: Vec<f64> = (0..p.len()).filter(|&i| p.free_surface[i]).map(|i| p.pos[i][1]).collect();
-    let ys = tops.iter().sum::<f64>() / tops.len() as f64;
-    assert!(tops.iter().all(|y| (y - ys).abs() < 1e-12), "the flagged particles are one flat row");
-    let mut worst: f64 = 0.0;
-    for i in 0..p.len() {
-        if p.kind[i] == Kind::Dummy {
-            continue;
-        }
-        if p.kind[i] == Kind::Wall && p.p[i] == 0.0 && p.pos[i][1] > ys + 2.0 * sys.kernel.h {
-            continue; // dry wall particle: no unknown
-        }
-        worst = worst.max((p.p[i] - rho0 * g * (ys - p.pos[i][1])).abs() / (rho0 * g * d));
-    }
-    (worst, unknowns)
+    (hydrostatic_max_error(&sys, case.params.rho0, case.params.g, case.params.depth), unknowns)
 }
 
 /// §14.3: with α = 0 the ISPH_R rows (zero row sums, exact for linear p with either MLS basis, and a
@@ -65,7 +52,8 @@ fn hydrostatic_single_solve() {
     eprintln!("ISPH_R hydrostatic single solve, BiCGSTAB + ILU(0) at rtol 1e-10: {err_it:.3e}");
     for extra in ["", ", mls_basis: quadratic", ", mls_weight: gaussian", ", n_theta: 4", ", ri_factor: 0.9"]
     {
-        let (err, unknowns) = hydrostatic_error(&format!("{{alpha: 0.0, solver: sparse_lu, wall_surface: none{extra}}}"));
+        let (err, unknowns) =
+            hydrostatic_error(&format!("{{alpha: 0.0, solver: sparse_lu, wall_surface: none{extra}}}"));
         eprintln!(
             "ISPH_R hydrostatic single solve{extra}: max |p − ρg(y_s − y)|/ρgd = {err:.3e} ({unknowns} unknowns)"
         );

@@ -3,14 +3,13 @@
 //! tolerance is what it is.
 
 mod common;
-use common::run_case;
+use common::{hydrostatic_max_error, run_case};
 
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::still_water::{StillWater, StillWaterParams};
 use isphr::cases::tank::WallOffset;
 use isphr::cases::Case;
 use isphr::core::method::Method;
-use isphr::core::particles::Kind;
 use isphr::methods::projection::{Projection, ProjectionParams};
 
 const METHODS: [&str; 3] = ["isph", "cisph1", "cisph2"];
@@ -49,22 +48,7 @@ fn hydrostatic_error(name: &str, solver: &str) -> (f64, usize) {
     m.prepare(&mut sys).unwrap();
     let dt = 0.002 * setup.physics.t_ref();
     m.predict_and_solve(&mut sys, dt).unwrap();
-    let p = &sys.particles;
-    let (rho0, g, d) = (case.params.rho0, case.params.g, case.params.depth);
-    let tops: Vec<f64> = (0..p.len()).filter(|&i| p.free_surface[i]).map(|i| p.pos[i][1]).collect();
-    let ys = tops.iter().sum::<f64>() / tops.len() as f64;
-    assert!(tops.iter().all(|y| (y - ys).abs() < 1e-12), "the flagged particles are one flat row");
-    let mut worst: f64 = 0.0;
-    for i in 0..p.len() {
-        if p.kind[i] == Kind::Dummy {
-            continue;
-        }
-        if p.kind[i] == Kind::Wall && p.p[i] == 0.0 && p.pos[i][1] > ys + 2.0 * sys.kernel.h {
-            continue; // dry wall particle: no unknown
-        }
-        worst = worst.max((p.p[i] - rho0 * g * (ys - p.pos[i][1])).abs() / (rho0 * g * d));
-    }
-    (worst, m.last_solve().unknowns)
+    (hydrostatic_max_error(&sys, case.params.rho0, case.params.g, case.params.depth), m.last_solve().unknowns)
 }
 
 /// §14.3: with α = 0, rows exact for linear p (CISPH2's corrected Laplacian, Ma's wall rows) and p = 0 on
