@@ -3,7 +3,7 @@
 # time, then a table of wall time, steps, MIPPS and the phase split in results/bench/bench.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=./target/release/isphr-batch
+bin="${CARGO_TARGET_DIR:-target}/release/isphr-batch"
 out=results/bench
 mkdir -p "$out"
 for exp in bench_wcsph bench_wcsph_h13; do

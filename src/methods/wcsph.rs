@@ -3,8 +3,11 @@
 //! Continuity (7) for every particle, momentum (6) with Monaghan's artificial viscosity (8)
 //! for fluid particles, Tait equation of state (3), XSPH (9), and a fixed-step two-stage
 //! midpoint predictor–corrector [C]. Wall and dummy particles are dynamic boundary
-//! particles: fixed, density by (7), pressure by (3). Neighbours are rebuilt once per step
-//! and reused by both stages with current positions. Imports core only.
+//! particles: fixed, density by (7), pressure by (3). The fluid is binned into cells once per
+//! step and both stages sweep those cells with the stage's positions: at the midpoint a pair
+//! is left out only if it came within 2h from beyond the cell block of t^n (as with
+//! neighbour lists built at t^n, which leave out every pair that was not within 2h then).
+//! Imports core only.
 
 use std::time::Instant;
 
@@ -369,18 +372,44 @@ impl Wcsph {
         let fidx = &self.fluid_idx;
         let nf = fidx.len();
         fbins.bin(nf, |k| p.pos[fidx[k] as usize]);
-        for (s, &k) in fbins.order().iter().enumerate() {
-            let i = fidx[k as usize] as usize;
-            self.forig[s] = i as u32;
-            self.slot_of[i] = s as u32;
-            let r = p.rho[i];
-            self.fl.x[s] = p.pos[i][0];
-            self.fl.y[s] = p.pos[i][1];
-            self.fl.u[s] = p.vel[i][0];
-            self.fl.v[s] = p.vel[i][1];
-            self.fl.rho[s] = r;
-            self.fl.por2[s] = tait_pressure(r, rho0, b, gamma) / (r * r);
-            self.fl.mass[s] = p.mass[i];
+        for (s, (o, &k)) in self.forig.iter_mut().zip(fbins.order()).enumerate() {
+            *o = fidx[k as usize];
+            self.slot_of[*o as usize] = s as u32;
+        }
+        let forig = &self.forig;
+        let fl = &mut self.fl;
+        let one =
+            |i: usize, x: &mut f64, y: &mut f64, u: &mut f64, v: &mut f64, rho: &mut f64, por2: &mut f64| {
+                let r = p.rho[i];
+                (*x, *y, *u, *v, *rho) = (p.pos[i][0], p.pos[i][1], p.vel[i][0], p.vel[i][1], r);
+                *por2 = tait_pressure(r, rho0, b, gamma) / (r * r);
+            };
+        if sys.threads > 1 {
+            fl.x[..nf]
+                .par_iter_mut()
+                .zip(&mut fl.y[..nf])
+                .zip(&mut fl.u[..nf])
+                .zip(&mut fl.v[..nf])
+                .zip(&mut fl.rho[..nf])
+                .zip(&mut fl.por2[..nf])
+                .zip(forig)
+                .with_min_len(512)
+                .for_each(|((((((x, y), u), v), rho), por2), &i)| one(i as usize, x, y, u, v, rho, por2));
+        } else {
+            let it = fl.x[..nf]
+                .iter_mut()
+                .zip(&mut fl.y[..nf])
+                .zip(&mut fl.u[..nf])
+                .zip(&mut fl.v[..nf])
+                .zip(&mut fl.rho[..nf])
+                .zip(&mut fl.por2[..nf])
+                .zip(forig);
+            for ((((((x, y), u), v), rho), por2), &i) in it {
+                one(i as usize, x, y, u, v, rho, por2);
+            }
+        }
+        for (m, &i) in fl.mass[..nf].iter_mut().zip(forig) {
+            *m = p.mass[i as usize];
         }
         self.x0.copy_from_slice(&self.fl.x[..nf]);
         self.y0.copy_from_slice(&self.fl.y[..nf]);
@@ -949,14 +978,17 @@ impl Sweep<'_> {
             let mut runs = self.fbins.forward_runs(s);
             // every run ends at or before the last particle, and its last vector stays inside
             // the padding and the block's window
-            for &(ra, rb) in &runs {
-                assert!(ra >= rb || (ra > s && rb <= nf && rb + V::LANES <= blk.a + wlen + 1));
-            }
+            // (one branch-free check per cell: `|` and `&` on bools)
+            let ok = runs.iter().fold(true, |ok, &(ra, rb)| {
+                ok & ((ra >= rb) | ((ra > s) & (rb <= nf) & (rb + V::LANES <= blk.a + wlen + 1)))
+            });
+            assert!(ok, "a candidate run leaves the columns or the window");
             let near = self.near_boundary[cell];
             let bruns = if near { self.bbins.runs_around(cx, cy) } else { [(0, 0); 5] };
-            for &(ra, rb) in &bruns {
-                assert!(ra >= rb || (ra >= blk.ba && rb <= nb && rb + V::LANES <= blk.ba + blen + 1));
-            }
+            let ok = bruns.iter().fold(true, |ok, &(ra, rb)| {
+                ok & ((ra >= rb) | ((ra >= blk.ba) & (rb <= nb) & (rb + V::LANES <= blk.ba + blen + 1)))
+            });
+            assert!(ok, "a boundary run leaves the columns or the window");
             for s in s..cell_end {
                 runs[0].0 = s + 1;
                 let me = Me {
@@ -1093,8 +1125,10 @@ impl Method for Wcsph {
         let margin = 2.0 * r;
         let (lo, hi) = sys.domain;
         let (lo, hi) = ([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin]);
-        self.fbins = Some(CellBins::new(lo, hi, r));
-        self.bbins = Some(CellBins::new(lo, hi, r));
+        let (fbins, bbins) = (CellBins::new(lo, hi, r), CellBins::new(lo, hi, r));
+        // the boundary flags and runs are looked up by the fluid's cell indices
+        assert!(fbins.same_grid(&bbins));
+        (self.fbins, self.bbins) = (Some(fbins), Some(bbins));
         self.slot_of.clear();
         self.slot_of.resize(n, 0);
         self.fluid_idx.clear();
