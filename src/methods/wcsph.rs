@@ -497,26 +497,44 @@ impl Wcsph {
         let clamp = self.params.clamp_boundary_density;
         let g = sys.body_force.at(sys.t);
         let nb = self.borig.len();
-        // boundary: fixed part, then the windows in block order
-        self.b_drho.copy_from_slice(&self.b_drho_fixed);
-        for blk in &self.blocks {
-            let w = &self.bacc[blk.boff..blk.boff + blk.be - blk.ba];
-            let end = blk.be.min(nb);
-            if end > blk.ba {
-                for (d, &x) in self.b_drho[blk.ba..end].iter_mut().zip(w) {
-                    *d += x;
+        // boundary, in chunks: the fixed part, then the block windows in block order
+        let (blocks, bacc, fixed, rho_n) = (&self.blocks, &self.bacc, &self.b_drho_fixed, &self.b_rho_n);
+        let one_chunk =
+            |start: usize, drho: &mut [f64], rho: &mut [f64], por2: &mut [f64], pr: &mut [f64]| {
+                let end = start + drho.len();
+                drho.copy_from_slice(&fixed[start..end]);
+                for blk in blocks {
+                    let (a, e) = (blk.ba.max(start), blk.be.min(end));
+                    if e > a {
+                        let w = &bacc[blk.boff + a - blk.ba..blk.boff + e - blk.ba];
+                        for (d, &x) in drho[a - start..e - start].iter_mut().zip(w) {
+                            *d += x;
+                        }
+                    }
                 }
-            }
-        }
-        for k in 0..nb {
-            let mut r = self.b_rho_n[k] + factor * self.b_drho[k];
-            if clamp && r < rho0 {
-                r = rho0;
-            }
-            let pr = tait_pressure(r, rho0, b, gamma);
-            self.bd.rho[k] = r;
-            self.bd.por2[k] = pr / (r * r);
-            self.bp[k] = pr;
+                for (k, (((d, r), q), p)) in
+                    drho.iter().zip(rho.iter_mut()).zip(por2.iter_mut()).zip(pr).enumerate()
+                {
+                    let mut x = rho_n[start + k] + factor * d;
+                    if clamp && x < rho0 {
+                        x = rho0;
+                    }
+                    let pp = tait_pressure(x, rho0, b, gamma);
+                    (*r, *q, *p) = (x, pp / (x * x), pp);
+                }
+            };
+        const CHUNK: usize = 1024;
+        let (drho, rho, por2, pr) =
+            (&mut self.b_drho[..nb], &mut self.bd.rho[..nb], &mut self.bd.por2[..nb], &mut self.bp[..nb]);
+        if sys.threads > 1 {
+            drho.par_chunks_mut(CHUNK)
+                .zip(rho.par_chunks_mut(CHUNK))
+                .zip(por2.par_chunks_mut(CHUNK))
+                .zip(pr.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, (((d, r), q), p))| one_chunk(c * CHUNK, d, r, q, p));
+        } else {
+            one_chunk(0, drho, rho, por2, pr);
         }
         // fluid, block by block
         self.advance_fluid(sys, factor, g);
