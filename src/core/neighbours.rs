@@ -401,18 +401,41 @@ impl CellBins {
         [cx.min(self.nx - 1) as u32, cy.min(self.ny - 1) as u32]
     }
 
-    /// Bin the `n` points `pos(0)`, …, `pos(n − 1)`. Reuses its buffers: allocates only when
-    /// `n` grows past every earlier one. The counting sort runs over the cells from the lowest
-    /// to the highest occupied one (and those the last binning wrote), not the whole grid.
-    pub fn bin(&mut self, n: usize, pos: impl Fn(usize) -> [f64; 2]) {
+    /// Bin the `n` points `pos(0)`, …, `pos(n − 1)`, finding their cells on rayon's threads
+    /// when `parallel` (the counting sort itself is serial). Reuses its buffers: allocates only
+    /// when `n` grows past every earlier one. The counting sort runs over the cells from the
+    /// lowest to the highest occupied one (and those the last binning wrote), not the whole grid.
+    pub fn bin(&mut self, n: usize, pos: impl Fn(usize) -> [f64; 2] + Sync, parallel: bool) {
         let mut xy_of = std::mem::take(&mut self.xy_of);
-        xy_of.clear();
-        xy_of.extend((0..n).map(|k| self.cell_xy(pos(k))));
+        let mut cell_of = std::mem::take(&mut self.cell_of);
+        xy_of.resize(n, [0; 2]);
+        cell_of.resize(n, 0);
+        let nx = self.nx as u32;
+        let one = |k: usize, xy: &mut [u32; 2], c: &mut u32| {
+            *xy = self.cell_xy(pos(k));
+            *c = xy[1] * nx + xy[0];
+            *c
+        };
+        let range = |(a, b): (u32, u32), c: u32| (a.min(c), b.max(c));
+        let (c0, c1) = if parallel {
+            xy_of
+                .par_iter_mut()
+                .zip(cell_of.par_iter_mut())
+                .enumerate()
+                .with_min_len(1024)
+                .map(|(k, (xy, c))| one(k, xy, c))
+                .fold(|| (u32::MAX, 0), range)
+                .reduce(|| (u32::MAX, 0), |a, b| (a.0.min(b.0), a.1.max(b.1)))
+        } else {
+            xy_of
+                .iter_mut()
+                .zip(cell_of.iter_mut())
+                .enumerate()
+                .map(|(k, (xy, c))| one(k, xy, c))
+                .fold((u32::MAX, 0), range)
+        };
         self.xy_of = xy_of;
-        let nx = self.nx;
-        self.cell_of.clear();
-        self.cell_of.extend(self.xy_of.iter().map(|&[cx, cy]| cy * nx as u32 + cx));
-        let (c0, c1) = self.cell_of.iter().fold((u32::MAX, 0), |(a, b), &c| (a.min(c), b.max(c)));
+        self.cell_of = cell_of;
         // the cells to write: the occupied range and the one written last (so that cells
         // outside both keep 0 below and n above); a change of n rewrites everything
         let (lo, hi) = if n == self.len() && n > 0 {
@@ -634,7 +657,7 @@ mod tests {
         for &(n, radius) in &[(50usize, 0.3), (400, 0.1), (1000, 0.05)] {
             let pos: Vec<[f64; 2]> = (0..n).map(|_| [rng.next_f64(), rng.next_f64()]).collect();
             let mut bins = CellBins::new([0.0, 0.0], [1.0, 1.0], radius);
-            bins.bin(n, |k| pos[k]);
+            bins.bin(n, |k| pos[k], false);
             let mut got = half_sweep(&bins, &pos, radius);
             let len = got.len();
             got.sort_unstable();
@@ -653,7 +676,7 @@ mod tests {
         pos.extend([[1.0, 1.0], [1.0 - 1e-12, 1.0], [0.0, 0.0], [0.0, r * (1.0 - 1e-12)]]);
         pos.extend([[-0.3, 0.5], [1.4, -0.2], [1.2, -0.1]]);
         let mut bins = CellBins::new([0.0, 0.0], [1.0, 1.0], r);
-        bins.bin(pos.len(), |k| pos[k]);
+        bins.bin(pos.len(), |k| pos[k], true);
         let mut got = half_sweep(&bins, &pos, r);
         got.sort_unstable();
         assert_eq!(got, brute_pairs(&pos, r));
@@ -676,7 +699,7 @@ mod tests {
                     p[1] += 0.02 * (rng.next_f64() - 0.3);
                 }),
             }
-            bins.bin(pos.len(), |k| pos[k]);
+            bins.bin(pos.len(), |k| pos[k], true);
             let mut got = half_sweep(&bins, &pos, radius);
             got.sort_unstable();
             assert_eq!(got, brute_pairs(&pos, radius), "after move {step}");
@@ -697,8 +720,8 @@ mod tests {
         let mut ba = CellBins::new([0.0, 0.0], [1.0, 1.0], radius);
         let mut bb = CellBins::new([0.0, 0.0], [1.0, 1.0], radius);
         assert!(ba.same_grid(&bb));
-        ba.bin(a.len(), |k| a[k]);
-        bb.bin(b.len(), |k| b[k]);
+        ba.bin(a.len(), |k| a[k], true);
+        bb.bin(b.len(), |k| b[k], false);
         for k in 0..ba.len() {
             let i = ba.order()[k] as usize;
             let c = ba.slot_cell(k);

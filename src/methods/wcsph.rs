@@ -309,7 +309,7 @@ impl Wcsph {
         let bbins = self.bbins.as_mut().expect("prepared");
         let bidx: Vec<u32> = (0..p.len() as u32).filter(|&i| p.kind[i as usize] != Kind::Fluid).collect();
         let nb = bidx.len();
-        bbins.bin(nb, |k| p.pos[bidx[k] as usize]);
+        bbins.bin(nb, |k| p.pos[bidx[k] as usize], false);
         self.borig.clear();
         self.borig.extend(bbins.order().iter().map(|&k| bidx[k as usize]));
         self.bd.reset(nb, sys.physics.rho0);
@@ -371,7 +371,7 @@ impl Wcsph {
         let fbins = self.fbins.as_mut().expect("prepared");
         let fidx = &self.fluid_idx;
         let nf = fidx.len();
-        fbins.bin(nf, |k| p.pos[fidx[k] as usize]);
+        fbins.bin(nf, |k| p.pos[fidx[k] as usize], sys.threads > 1);
         for (s, (o, &k)) in self.forig.iter_mut().zip(fbins.order()).enumerate() {
             *o = fidx[k as usize];
             self.slot_of[*o as usize] = s as u32;
