@@ -199,6 +199,8 @@ pub struct Wcsph {
     simd: Simd,
     /// Fluid particles (indices into `sys.particles`) in storage order: the binning input.
     fluid_idx: Vec<u32>,
+    /// The same for the boundary (wall and dummy) particles.
+    boundary_idx: Vec<u32>,
     /// Slot of every particle of `sys.particles` in its sorted set (fluid or boundary).
     slot_of: Vec<u32>,
     fbins: Option<CellBins>,
@@ -240,6 +242,7 @@ impl Wcsph {
             b: 0.0,
             simd: Simd::detect(),
             fluid_idx: Vec::new(),
+            boundary_idx: Vec::new(),
             slot_of: Vec::new(),
             fbins: None,
             bbins: None,
@@ -307,7 +310,9 @@ impl Wcsph {
     fn setup_boundary(&mut self, sys: &System) {
         let p = &sys.particles;
         let bbins = self.bbins.as_mut().expect("prepared");
-        let bidx: Vec<u32> = (0..p.len() as u32).filter(|&i| p.kind[i as usize] != Kind::Fluid).collect();
+        let bidx = &mut self.boundary_idx;
+        bidx.clear();
+        bidx.extend((0..p.len() as u32).filter(|&i| p.kind[i as usize] != Kind::Fluid));
         let nb = bidx.len();
         bbins.bin(nb, |k| p.pos[bidx[k] as usize], false);
         self.borig.clear();
