@@ -6,8 +6,11 @@
 # dt~ = 0.000313, ISPH/CISPH2 0.002, ISPH_R 0.008. Walls: each method's preference (lattice for WCSPH,
 # on_wall for the projection methods).
 #
-# Budget (docs/experiments.md): WCSPH above M = 3200 is left to `sloshing_small_full.yaml`, which is
-# this matrix with WCSPH at every M; run it with `--out results/sloshing_small` to add only those jobs.
+# Budget (measured, docs/experiments.md): WCSPH above M = 3200 is left to `sloshing_small_full.yaml`
+# (this matrix with WCSPH at every M; run it with `--out results/sloshing_small` to add only those two
+# jobs, about 2 300 CPU s). Even so this file needs about 17 400 CPU s (2.4 h on 2 cores) if the
+# projection runs last to t~ = 50: ISPH and CISPH2 cost about 7 800 s each, WCSPH to M = 3200 1 845 s.
+# The 45-minute target is not met with this build's projection methods (which, for now, fail early).
 name: sloshing_small
 description: sway sloshing, a0 = 0.001d, ω/ω1 = 0.8, to t~ = 50, WCSPH/ISPH/CISPH2 × M = 288…7200
 case:
@@ -32,6 +35,9 @@ figures:
   # - {kind: time_history, probe: eta_over_d, filter: {method: isph_r, particles: [288, 800, 3200, 7200]}, name: fig17_eta_isph_r}
   # Fig. 18: the methods at M = 800
   - {kind: time_history, probe: eta_over_d, filter: {particles: 800}, name: fig18_eta_m800}
+  # diagnostic: the same at the quarter column, away from the wall's boundary particles
+  - {kind: time_history, probe: eta_quarter_over_d, filter: {particles: 800}, name: quarter_eta_m800}
+  - {kind: convergence, metric: e_r_eta_quarter, name: quarter_error_vs_s}
   # Fig. 19: log E_rη against log s; Fig. 20: log E_rη against log CPU time
   - {kind: convergence, metric: e_r_eta, name: fig19_error_vs_s}
   - {kind: error_vs_cpu, metric: e_r_eta, name: fig20_error_vs_cpu}

@@ -32,6 +32,9 @@ figures:
   # - {kind: time_history, probe: eta_over_d, filter: {method: isph_r, particles: [288, 800, 3200, 7200]}, name: fig17_eta_isph_r}
   # Fig. 18: the methods at M = 800
   - {kind: time_history, probe: eta_over_d, filter: {particles: 800}, name: fig18_eta_m800}
+  # diagnostic: the same at the quarter column, away from the wall's boundary particles
+  - {kind: time_history, probe: eta_quarter_over_d, filter: {particles: 800}, name: quarter_eta_m800}
+  - {kind: convergence, metric: e_r_eta_quarter, name: quarter_error_vs_s}
   # Fig. 19: log E_rη against log s; Fig. 20: log E_rη against log CPU time
   - {kind: convergence, metric: e_r_eta, name: fig19_error_vs_s}
   - {kind: error_vs_cpu, metric: e_r_eta, name: fig20_error_vs_cpu}

@@ -97,6 +97,15 @@ fn tick(v: f64) -> String {
     }
 }
 
+/// A linear axis' tick that is zero up to rounding (e.g. −1.1e−16 from stepping across 0) as 0.
+fn snap_zero(v: f64, span: f64, log: bool) -> f64 {
+    if !log && v.abs() < 1e-9 * span.abs() {
+        0.0
+    } else {
+        v
+    }
+}
+
 fn range(values: impl Iterator<Item = f64>, log: bool) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values {
@@ -142,8 +151,8 @@ where
                 .y_desc(plot.y_label.as_str())
                 .x_labels(8)
                 .y_labels(8)
-                .x_label_formatter(&|v| tick(*v))
-                .y_label_formatter(&|v| tick(*v))
+                .x_label_formatter(&|v| tick(snap_zero(*v, x1 - x0, plot.log_x)))
+                .y_label_formatter(&|v| tick(snap_zero(*v, y1 - y0, plot.log_y)))
                 .label_style(("sans-serif", 15))
                 .axis_desc_style(("sans-serif", 17))
                 .light_line_style(RGBColor(235, 235, 235))
@@ -968,4 +977,18 @@ pub fn records_from_summary(out: &Path) -> Result<Vec<JobRecord>> {
     let df = store::read_parquet(&out.join("summary.parquet"))?;
     let ids: Vec<String> = df.column("id")?.str()?.no_null_iter().map(String::from).collect();
     ids.iter().map(|id| store::read_job(out, id)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_at_rounding_zero_read_zero_on_linear_axes_only() {
+        assert_eq!(tick(snap_zero(-1.1e-16, 1.2e-2, false)), "0");
+        assert_eq!(tick(snap_zero(1.7e-18, 1.5e-2, false)), "0");
+        assert_eq!(tick(snap_zero(2e-3, 1.5e-2, false)), "0.002");
+        // a log axis never holds 0: small ticks stay
+        assert_eq!(tick(snap_zero(1e-15, 1.0, true)), "1e-15");
+    }
 }
