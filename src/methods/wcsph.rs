@@ -166,20 +166,26 @@ struct Block {
 /// The constants of the pair terms.
 #[derive(Debug, Clone, Copy)]
 struct PairConsts {
-    h: f64,
     inv_h: f64,
-    /// α_d / 6
-    alpha6: f64,
-    /// α_d / h²
-    cf: f64,
+    /// −h/2
+    minus_half_h: f64,
     eta2: f64,
-    /// α_Π c0
-    av_a: f64,
-    av_beta: f64,
+    /// 2 α_Π c0 h
+    av_a2: f64,
+    /// 2 β_Π h²
+    av_beta2: f64,
     /// (2h)²
     r2_max: f64,
     /// (10⁻¹² h)²: the smallest r² the pair terms see
     r2_min: f64,
+}
+
+/// What the accumulated sums are multiplied by once per particle: the pair loop leaves out
+/// α_d/h² from the kernel gradient (momentum, continuity) and α_d/3 from W/ρ̄ (XSPH).
+fn rate_scale(k: &crate::core::kernel::CubicSpline) -> [f64; 5] {
+    let cf = k.alpha_d() / (k.h * k.h);
+    let xs = k.alpha_d() / 3.0;
+    [cf, cf, cf, xs, xs]
 }
 
 /// WCSPH with its scratch arrays, sized once in `prepare`.
@@ -293,13 +299,11 @@ impl Wcsph {
         let k = sys.kernel;
         let h = k.h;
         PairConsts {
-            h,
             inv_h: 1.0 / h,
-            alpha6: k.alpha_d() / 6.0,
-            cf: k.alpha_d() / (h * h),
+            minus_half_h: -0.5 * h,
             eta2: self.params.eta2_over_h2 * h * h,
-            av_a: self.params.av_alpha * self.c0,
-            av_beta: self.params.av_beta,
+            av_a2: 2.0 * self.params.av_alpha * self.c0 * h,
+            av_beta2: 2.0 * self.params.av_beta * h * h,
             r2_max: k.support() * k.support(),
             r2_min: (1e-12 * h) * (1e-12 * h),
         }
@@ -502,12 +506,13 @@ impl Wcsph {
         let clamp = self.params.clamp_boundary_density;
         let g = sys.body_force.at(sys.t);
         let nb = self.borig.len();
-        // boundary, in chunks: the fixed part, then the block windows in block order
+        // boundary, in chunks: the block windows in block order, scaled, plus the fixed part
         let (blocks, bacc, fixed, rho_n) = (&self.blocks, &self.bacc, &self.b_drho_fixed, &self.b_rho_n);
+        let cf = rate_scale(&sys.kernel)[2];
         let one_chunk =
             |start: usize, drho: &mut [f64], rho: &mut [f64], por2: &mut [f64], pr: &mut [f64]| {
                 let end = start + drho.len();
-                drho.copy_from_slice(&fixed[start..end]);
+                drho.fill(0.0);
                 for blk in blocks {
                     let (a, e) = (blk.ba.max(start), blk.be.min(end));
                     if e > a {
@@ -518,9 +523,10 @@ impl Wcsph {
                     }
                 }
                 for (k, (((d, r), q), p)) in
-                    drho.iter().zip(rho.iter_mut()).zip(por2.iter_mut()).zip(pr).enumerate()
+                    drho.iter_mut().zip(rho.iter_mut()).zip(por2.iter_mut()).zip(pr).enumerate()
                 {
-                    let mut x = rho_n[start + k] + factor * d;
+                    *d = fixed[start + k] + cf * *d;
+                    let mut x = rho_n[start + k] + factor * *d;
                     if clamp && x < rho0 {
                         x = rho0;
                     }
@@ -619,9 +625,11 @@ impl Wcsph {
         });
         let (x0, y0, u0, v0, rho_n) = (&self.x0, &self.y0, &self.u0, &self.v0, &self.rho_n);
         let simd = self.simd;
+        let scale = rate_scale(&sys.kernel);
         let one_block = |bi: usize, part: &mut [&mut [f64]; 7], rates: &mut [&mut [f64]; 5]| {
             let blk = &blocks[bi];
-            // the rates: every window that holds a slot of the block, in block order
+            // the rates: every window that holds a slot of the block, in block order, times
+            // what the pair loop left out
             for (q, rq) in rates.iter_mut().enumerate() {
                 rq.fill(0.0);
                 for w in &blocks[blk.first..=bi] {
@@ -631,6 +639,7 @@ impl Wcsph {
                         *r += a;
                     }
                 }
+                rq.iter_mut().for_each(|r| *r *= scale[q]);
             }
             let [x, y, u, v, rho, por2, pr] = part;
             let [ax, ay, drho, xsx, xsy] = rates;
@@ -807,19 +816,17 @@ impl Simd {
 /// The pair-term constants as vectors.
 #[derive(Clone, Copy)]
 struct VConsts<V> {
-    h: V,
     inv_h: V,
-    alpha6: V,
-    cf: V,
+    minus_half_h: V,
     eta2: V,
-    av_a: V,
-    av_beta: V,
+    minus_av_a2: V,
+    av_beta2: V,
     r2_max: V,
     zero: V,
     one: V,
     two: V,
+    minus_two: V,
     four: V,
-    half: V,
     three_halves: V,
     r2_min: V,
 }
@@ -828,19 +835,17 @@ impl<V: F64x4> VConsts<V> {
     #[inline(always)]
     fn new(k: &PairConsts) -> Self {
         Self {
-            h: V::splat(k.h),
             inv_h: V::splat(k.inv_h),
-            alpha6: V::splat(k.alpha6),
-            cf: V::splat(k.cf),
+            minus_half_h: V::splat(k.minus_half_h),
             eta2: V::splat(k.eta2),
-            av_a: V::splat(k.av_a),
-            av_beta: V::splat(k.av_beta),
+            minus_av_a2: V::splat(-k.av_a2),
+            av_beta2: V::splat(k.av_beta2),
             r2_max: V::splat(k.r2_max),
             zero: V::splat(0.0),
             one: V::splat(1.0),
             two: V::splat(2.0),
+            minus_two: V::splat(-2.0),
             four: V::splat(4.0),
-            half: V::splat(0.5),
             three_halves: V::splat(1.5),
             r2_min: V::splat(k.r2_min),
         }
@@ -865,14 +870,14 @@ struct Terms<V> {
     ry: V,
     ux: V,
     uy: V,
-    /// (∂W/∂r)/r, zero in dead lanes
+    /// (∂W/∂r)/r over α_d/h², zero in dead lanes
     f: V,
     /// u_ij · r_ij
     ur: V,
     /// p_i/ρi² + p_j/ρj² + Π_ij
     coef: V,
-    /// 2/(ρi + ρj)
-    inv_rho_bar: V,
+    /// 1/(ρi + ρj)
+    inv_rs: V,
     /// max(2 − q, 0) and max(1 − q, 0), for W
     t2: V,
     t1: V,
@@ -910,22 +915,23 @@ unsafe fn terms<V: F64x4>(c: &VConsts<V>, me: &Me<V>, o: &ColsRef, j: usize, liv
     let d2 = r2 + c.eta2;
     let (r, inv_r, inv_d2rs) = V::sqrt_recips(r2, d2 * rs);
     let q = r * c.inv_h;
-    let inv_q = inv_r * c.h;
     let t2 = (c.two - q).max(c.zero);
     let t1 = (c.one - q).max(c.zero);
     let inv_d2 = inv_d2rs * rs;
     let inv_rs = inv_d2rs * d2;
-    let inner = q.mul_add(c.three_halves, c.zero - c.two);
-    let outer = c.zero - c.half * t2 * t2 * inv_q;
-    let f = c.cf * q.lt_select(c.one, inner, outer) * live;
+    // the kernel gradient factor over α_d/h² (`rate_scale` puts it back once per particle):
+    // 1.5q − 2 inside q < 1, −t2²/(2q) outside
+    let inner = q.mul_add(c.three_halves, c.minus_two);
+    let outer = t2 * t2 * (inv_r * c.minus_half_h);
+    let f = q.lt_select(c.one, inner, outer) * live;
     let ur = ux.mul_add(rx, uy * ry);
-    let inv_rho_bar = inv_rs + inv_rs;
-    let mu = c.h * ur.min(c.zero) * inv_d2;
-    // Π_ij = (−α c0 μ + β μ²) / ρ̄
-    let pi = c.av_beta.mul_add(mu, c.zero - c.av_a) * mu * inv_rho_bar;
+    // Π_ij = (−α c0 μ + β μ²)/ρ̄ with μ = h min(u·r, 0)/(r² + η²), ρ̄ = (ρi + ρj)/2:
+    // μ' (β' μ' − α') / (ρi + ρj) with μ' = min(u·r, 0)/(r² + η²), β' = 2βh², α' = 2αc0h
+    let mu = ur.min(c.zero) * inv_d2;
+    let pi = c.av_beta2.mul_add(mu, c.minus_av_a2) * mu * inv_rs;
     let coef = me.por2 + por2j + pi;
     let hit = r2.lt_select(c.r2_max, live, c.zero);
-    Terms { rx, ry, ux, uy, f, ur, coef, inv_rho_bar, t2, t1, hit }
+    Terms { rx, ry, ux, uy, f, ur, coef, inv_rs, t2, t1, hit }
 }
 
 /// `o[jw..jw + 4] += m · v`.
@@ -1074,8 +1080,9 @@ impl Sweep<'_> {
         // SAFETY: the caller's contract
         let (t, mj) = unsafe { (terms(c, me, &self.f, j, live), V::load(self.f.mass, j)) };
         let sf = t.coef * t.f;
-        let w = c.alpha6 * c.four.neg_mul_add(t.t1 * t.t1 * t.t1, t.t2 * t.t2 * t.t2) * live;
-        let wr = w * t.inv_rho_bar;
+        // W over α_d/6, over 2ρ̄ (`rate_scale` puts both back)
+        let w = c.four.neg_mul_add(t.t1 * t.t1 * t.t1, t.t2 * t.t2 * t.t2) * live;
+        let wr = w * t.inv_rs;
         let side = [sf * t.rx, sf * t.ry, t.f * t.ur, wr * t.ux, wr * t.uy];
         let a = &mut acc.0;
         a[0] = mj.neg_mul_add(side[0], a[0]);
