@@ -998,67 +998,99 @@ impl Sweep<'_> {
         assert!(out.acc.iter().all(|a| a.len() == wlen));
         let mut hits = V::splat(0.0);
         let blen = out.bacc.len();
+        // the slots and window entries the per-particle code below reads without checks
+        assert!(blk.e <= nf && blk.e - blk.a <= wlen);
         let mut s = blk.a;
         while s < blk.e {
             // the slots of one cell share their candidate runs, but for the start of the first
             let (cx, cy) = self.fbins.slot_xy(s);
             let cell = self.fbins.slot_cell(s);
             let cell_end = self.fbins.cell_slots(cell).1.min(blk.e);
-            let mut runs = self.fbins.forward_runs(s);
+            let runs = self.fbins.forward_runs(s);
             // every run ends at or before the last particle, and its last vector stays inside
-            // the padding and the block's window
-            // (one branch-free check per cell: `|` and `&` on bools)
+            // the padding and the block's window (one branch-free check per cell)
             let ok = runs.iter().fold(true, |ok, &(ra, rb)| {
                 ok & ((ra >= rb) | ((ra > s) & (rb <= nf) & (rb + V::LANES <= blk.a + wlen + 1)))
             });
             assert!(ok, "a candidate run leaves the columns or the window");
-            let near = self.near_boundary[cell];
-            let bruns = if near { self.bbins.runs_around(cx, cy) } else { [(0, 0); 5] };
-            let ok = bruns.iter().fold(true, |ok, &(ra, rb)| {
-                ok & ((ra >= rb) | ((ra >= blk.ba) & (rb <= nb) & (rb + V::LANES <= blk.ba + blen + 1)))
-            });
-            assert!(ok, "a boundary run leaves the columns or the window");
-            for s in s..cell_end {
-                runs[0].0 = s + 1;
-                let me = Me {
-                    x: V::splat(f.x[s]),
-                    y: V::splat(f.y[s]),
-                    u: V::splat(f.u[s]),
-                    v: V::splat(f.v[s]),
-                    rho: V::splat(f.rho[s]),
-                    por2: V::splat(f.por2[s]),
-                    mass: V::splat(f.mass[s]),
-                };
-                let mut acc = Acc([V::splat(0.0); 6]);
-                for &(ra, rb) in &runs {
-                    let mut j = ra;
-                    while j < rb {
-                        // SAFETY: j + LANES <= rb − 1 + LANES <= nf + PAD (columns) and
-                        // j − a + LANES <= wlen (windows), by the asserts above
-                        unsafe { self.fluid_vector(&c, &me, j, j - blk.a, V::live(j, rb), &mut acc, out) };
-                        j += V::LANES;
-                    }
+            if self.near_boundary[cell] {
+                let bruns = self.bbins.runs_around(cx, cy);
+                let ok = bruns.iter().fold(true, |ok, &(ra, rb)| {
+                    ok & ((ra >= rb) | ((ra >= blk.ba) & (rb <= nb) & (rb + V::LANES <= blk.ba + blen + 1)))
+                });
+                assert!(ok, "a boundary run leaves the columns or the window");
+                for s in s..cell_end {
+                    // SAFETY: s < blk.e, and the runs are checked above
+                    unsafe { self.slot(&c, s, runs, &bruns, blk, out, &mut hits) };
                 }
-                for &(ra, rb) in if near { &bruns[..] } else { &[] } {
-                    let mut j = ra;
-                    while j < rb {
-                        // SAFETY: as for the fluid runs, with the boundary columns and window
-                        unsafe {
-                            self.boundary_vector(&c, &me, j, j - blk.ba, V::live(j, rb), &mut acc, out)
-                        };
-                        j += V::LANES;
-                    }
+            } else {
+                for s in s..cell_end {
+                    // SAFETY: as above
+                    unsafe { self.slot(&c, s, runs, &[], blk, out, &mut hits) };
                 }
-                let t = s - blk.a;
-                for (o, a) in out.acc.iter_mut().zip(&acc.0[..5]) {
-                    o[t] += a.sum();
-                }
-                hits = hits + acc.0[5];
             }
             s = cell_end;
         }
         // each pair met once is two ordered entries
         out.entries = 2.0 * hits.sum();
+    }
+
+    /// The pairs of fluid slot `s` with its cell's candidate runs `runs` (the first cut to
+    /// the slots after `s`) and boundary runs `bruns`.
+    ///
+    /// # Safety
+    /// `blk.a <= s < blk.e` with `blk.e` within the fluid columns and `blk.e − blk.a` within
+    /// the window; the runs as checked in `block_with`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn slot<V: F64x4>(
+        &self,
+        c: &VConsts<V>,
+        s: usize,
+        mut runs: [(usize, usize); 3],
+        bruns: &[(usize, usize)],
+        blk: &Block,
+        out: &mut BlockOut,
+        hits: &mut V,
+    ) {
+        let f = &self.f;
+        // SAFETY: s < blk.e <= the fluid column length (the caller's contract)
+        let me = unsafe {
+            Me {
+                x: V::splat(*f.x.get_unchecked(s)),
+                y: V::splat(*f.y.get_unchecked(s)),
+                u: V::splat(*f.u.get_unchecked(s)),
+                v: V::splat(*f.v.get_unchecked(s)),
+                rho: V::splat(*f.rho.get_unchecked(s)),
+                por2: V::splat(*f.por2.get_unchecked(s)),
+                mass: V::splat(*f.mass.get_unchecked(s)),
+            }
+        };
+        runs[0].0 = s + 1;
+        let mut acc = Acc([V::splat(0.0); 6]);
+        for &(ra, rb) in &runs {
+            let mut j = ra;
+            while j < rb {
+                // SAFETY: j + LANES <= rb − 1 + LANES <= nf + PAD (columns) and
+                // j − a + LANES <= wlen (windows), by the checks in `block_with`
+                unsafe { self.fluid_vector(c, &me, j, j - blk.a, V::live(j, rb), &mut acc, out) };
+                j += V::LANES;
+            }
+        }
+        for &(ra, rb) in bruns {
+            let mut j = ra;
+            while j < rb {
+                // SAFETY: as for the fluid runs, with the boundary columns and window
+                unsafe { self.boundary_vector(c, &me, j, j - blk.ba, V::live(j, rb), &mut acc, out) };
+                j += V::LANES;
+            }
+        }
+        let t = s - blk.a;
+        for (o, a) in out.acc.iter_mut().zip(&acc.0[..5]) {
+            // SAFETY: t < blk.e − blk.a <= the window length (the caller's contract)
+            unsafe { *o.get_unchecked_mut(t) += a.sum() };
+        }
+        *hits = *hits + acc.0[5];
     }
 
     /// One fluid–fluid vector: both sides, the neighbours' into the window from `jw`.
