@@ -628,32 +628,16 @@ impl Wcsph {
         let scale = rate_scale(&sys.kernel);
         let one_block = |bi: usize, part: &mut [&mut [f64]; 7], rates: &mut [&mut [f64]; 5]| {
             let blk = &blocks[bi];
-            // the rates: every window that holds a slot of the block, in block order, times
-            // what the pair loop left out
-            for (q, rq) in rates.iter_mut().enumerate() {
-                rq.fill(0.0);
-                for w in &blocks[blk.first..=bi] {
-                    let len = w.wend.min(blk.e).saturating_sub(blk.a);
-                    let from = w.off + blk.a - w.a;
-                    for (r, a) in rq[..len].iter_mut().zip(&acc[q][from..from + len]) {
-                        *r += a;
-                    }
-                }
-                rq.iter_mut().for_each(|r| *r *= scale[q]);
-            }
-            let [x, y, u, v, rho, por2, pr] = part;
-            let [ax, ay, drho, xsx, xsy] = rates;
             let r = blk.a..blk.e;
             let n_state = [&x0[r.clone()], &y0[r.clone()], &u0[r.clone()], &v0[r.clone()], &rho_n[r]];
-            let upd = Update { factor, g, eps, rho0, b, gamma };
-            let (state, rates, n_state) = ([x, y, u, v, rho, por2, pr], [&**ax, ay, drho, xsx, xsy], n_state);
+            let upd = Update { factor, g, eps, rho0, b, gamma, scale };
             #[cfg(target_arch = "x86_64")]
             if simd != Simd::Portable {
                 // SAFETY: the processor has AVX2 (`simd` is Avx2 or Avx512 only where it does)
-                unsafe { upd.run_avx2(state, rates, n_state) };
+                unsafe { upd.run_avx2(bi, blocks, acc, rates, part, n_state) };
                 return;
             }
-            upd.run(state, rates, n_state);
+            upd.run(bi, blocks, acc, rates, part, n_state);
         };
         if sys.threads > 1 {
             parts
@@ -669,8 +653,8 @@ impl Wcsph {
     }
 }
 
-/// The fluid update of `advance` for one block: (ρ, u, x) = (ρ, u, x)^n + factor · rates,
-/// then p and p/ρ².
+/// The fluid update of `advance` for one block: the rates from the block windows, then
+/// (ρ, u, x) = (ρ, u, x)^n + factor · rates, then p and p/ρ².
 struct Update {
     factor: f64,
     g: [f64; 2],
@@ -678,29 +662,54 @@ struct Update {
     rho0: f64,
     b: f64,
     gamma: f64,
+    /// `rate_scale`
+    scale: [f64; 5],
 }
 
 impl Update {
-    /// `state` = x, y, u, v, ρ, p/ρ², p; `rates` = ax, ay, dρ, XSPH x, XSPH y; `n` = x, y,
-    /// u, v, ρ at t^n; all of one length. Plain arithmetic (no fused multiply–adds), so the
-    /// AVX2 build gives the same numbers.
+    /// Block `bi`: `rates` (ax, ay, dρ, XSPH x, XSPH y, scratch) summed from every window
+    /// `acc` of `blocks` that holds a slot of the block, in block order; `state` = x, y, u, v,
+    /// ρ, p/ρ², p and `n` = x, y, u, v, ρ at t^n of the block. Plain arithmetic (no fused
+    /// multiply–adds), so the AVX2 build gives the same numbers.
     #[inline(always)]
-    fn run(&self, state: [&mut &mut [f64]; 7], rates: [&[f64]; 5], n: [&[f64]; 5]) {
+    fn run(
+        &self,
+        bi: usize,
+        blocks: &[Block; BLOCKS],
+        acc: &[Vec<f64>; 5],
+        rates: &mut [&mut [f64]; 5],
+        state: &mut [&mut [f64]; 7],
+        n: [&[f64]; 5],
+    ) {
+        let blk = &blocks[bi];
+        for (q, rq) in rates.iter_mut().enumerate() {
+            rq.fill(0.0);
+            for w in &blocks[blk.first..=bi] {
+                let len = w.wend.min(blk.e).saturating_sub(blk.a);
+                let from = w.off + blk.a - w.a;
+                for (r, a) in rq[..len].iter_mut().zip(&acc[q][from..from + len]) {
+                    *r += a;
+                }
+            }
+        }
         let [x, y, u, v, rho, por2, pr] = state;
         let len = x.len();
         let (y, u, v, rho, por2, pr) =
             (&mut y[..len], &mut u[..len], &mut v[..len], &mut rho[..len], &mut por2[..len], &mut pr[..len]);
-        let [ax, ay, drho, xsx, xsy] = rates.map(|r| &r[..len]);
+        let [ax, ay, drho, xsx, xsy] = rates;
+        let [ax, ay, drho, xsx, xsy] = [&ax[..len], &ay[..len], &drho[..len], &xsx[..len], &xsy[..len]];
         let [x0, y0, u0, v0, rho_n] = n.map(|r| &r[..len]);
-        let Update { factor, g, eps, rho0, b, gamma } = *self;
+        let Update { factor, g, eps, rho0, b, gamma, scale } = *self;
+        // the pair loop's sums times what it left out
+        let [s0, s1, s2, s3, s4] = scale;
         // `tait_pressure`, with its γ = 7 branch taken out of the loop
         if gamma == 7.0 {
             for t in 0..len {
-                let dpx = u[t] + eps * xsx[t];
-                let dpy = v[t] + eps * xsy[t];
-                let rr = rho_n[t] + factor * drho[t];
-                u[t] = u0[t] + factor * (ax[t] + g[0]);
-                v[t] = v0[t] + factor * (ay[t] + g[1]);
+                let dpx = u[t] + eps * (xsx[t] * s3);
+                let dpy = v[t] + eps * (xsy[t] * s4);
+                let rr = rho_n[t] + factor * (drho[t] * s2);
+                u[t] = u0[t] + factor * (ax[t] * s0 + g[0]);
+                v[t] = v0[t] + factor * (ay[t] * s1 + g[1]);
                 x[t] = x0[t] + factor * dpx;
                 y[t] = y0[t] + factor * dpy;
                 let xr = rr * (1.0 / rho0);
@@ -712,11 +721,11 @@ impl Update {
             }
         } else {
             for t in 0..len {
-                let dpx = u[t] + eps * xsx[t];
-                let dpy = v[t] + eps * xsy[t];
-                let rr = rho_n[t] + factor * drho[t];
-                u[t] = u0[t] + factor * (ax[t] + g[0]);
-                v[t] = v0[t] + factor * (ay[t] + g[1]);
+                let dpx = u[t] + eps * (xsx[t] * s3);
+                let dpy = v[t] + eps * (xsy[t] * s4);
+                let rr = rho_n[t] + factor * (drho[t] * s2);
+                u[t] = u0[t] + factor * (ax[t] * s0 + g[0]);
+                v[t] = v0[t] + factor * (ay[t] * s1 + g[1]);
                 x[t] = x0[t] + factor * dpx;
                 y[t] = y0[t] + factor * dpy;
                 let pp = tait_pressure(rr, rho0, b, gamma);
@@ -729,8 +738,16 @@ impl Update {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(&self, state: [&mut &mut [f64]; 7], rates: [&[f64]; 5], n: [&[f64]; 5]) {
-        self.run(state, rates, n)
+    unsafe fn run_avx2(
+        &self,
+        bi: usize,
+        blocks: &[Block; BLOCKS],
+        acc: &[Vec<f64>; 5],
+        rates: &mut [&mut [f64]; 5],
+        state: &mut [&mut [f64]; 7],
+        n: [&[f64]; 5],
+    ) {
+        self.run(bi, blocks, acc, rates, state, n)
     }
 }
 
