@@ -456,8 +456,8 @@ impl Wcsph {
     }
 
     /// Sweep every block's pairs into its windows; returns the ordered neighbour entries
-    /// (pairs closer than 2h, counted both ways).
-    fn rates(&mut self, sys: &System) -> u64 {
+    /// (pairs closer than 2h, counted both ways) if `count`, else 0.
+    fn rates(&mut self, sys: &System, count: bool) -> u64 {
         let sweep = Sweep {
             k: self.consts(sys),
             f: self.fl.view(),
@@ -466,6 +466,7 @@ impl Wcsph {
             bbins: self.bbins.as_ref().expect("prepared"),
             near_boundary: &self.near_boundary,
             simd: self.simd,
+            count,
         };
         let blocks = &self.blocks;
         let [a0, a1, a2, a3, a4] = &mut self.acc;
@@ -782,6 +783,8 @@ struct Sweep<'a> {
     near_boundary: &'a [bool],
     /// Which build of the pair loop runs.
     simd: Simd,
+    /// Count the pairs closer than 2h (for the neighbour-pairs figure; once per step).
+    count: bool,
 }
 
 /// The builds of the pair loop.
@@ -898,8 +901,8 @@ struct Terms<V> {
     /// max(2 − q, 0) and max(1 − q, 0), for W
     t2: V,
     t1: V,
-    /// 1 in live lanes closer than 2h
-    hit: V,
+    /// r², clamped
+    r2: V,
 }
 
 /// Eqs. (6)–(9) for particle `me` and the four slots from `j` of `o`; `live` is 0 in lanes
@@ -947,8 +950,7 @@ unsafe fn terms<V: F64x4>(c: &VConsts<V>, me: &Me<V>, o: &ColsRef, j: usize, liv
     let mu = ur.min(c.zero) * inv_d2;
     let pi = c.av_beta2.mul_add(mu, c.minus_av_a2) * mu * inv_rs;
     let coef = me.por2 + por2j + pi;
-    let hit = r2.lt_select(c.r2_max, live, c.zero);
-    Terms { rx, ry, ux, uy, f, ur, coef, inv_rs, t2, t1, hit }
+    Terms { rx, ry, ux, uy, f, ur, coef, inv_rs, t2, t1, r2 }
 }
 
 /// `o[jw..jw + 4] += m · v`.
@@ -1139,7 +1141,10 @@ impl Sweep<'_> {
         a[2] = mj.mul_add(side[2], a[2]);
         a[3] = mj.neg_mul_add(side[3], a[3]);
         a[4] = mj.neg_mul_add(side[4], a[4]);
-        a[5] = a[5] + t.hit;
+        if self.count {
+            // live lanes closer than 2h
+            a[5] = a[5].add_where_lt(t.r2, c.r2_max, live);
+        }
         // the neighbours' side: ∇_j W_ji = −∇_i W_ij and u_ji = −u_ij
         for (o, v) in out.acc.iter_mut().zip(side) {
             // SAFETY: the caller's contract
@@ -1172,7 +1177,10 @@ impl Sweep<'_> {
         a[0] = mj.neg_mul_add(sf * t.rx, a[0]);
         a[1] = mj.neg_mul_add(sf * t.ry, a[1]);
         a[2] = mj.mul_add(dr, a[2]);
-        a[5] = a[5] + t.hit;
+        if self.count {
+            // live lanes closer than 2h
+            a[5] = a[5].add_where_lt(t.r2, c.r2_max, live);
+        }
         // SAFETY: the caller's contract
         unsafe { add_into(out.bacc, jw, me.mass, dr) };
     }
@@ -1242,14 +1250,14 @@ impl Method for Wcsph {
         info.t_neighbours = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         // stage 1: rates at t^n, advance to t^{n+1/2}
-        let entries = self.rates(sys);
+        let entries = self.rates(sys, true);
         sys.neighbour_entries += entries + self.b_entries;
         let half = 0.5 * dt;
         self.advance(sys, half, false);
         let t_start = sys.t;
         sys.t = t_start + half;
         // stage 2: rates at t^{n+1/2} (same bins), full step from t^n
-        self.rates(sys);
+        self.rates(sys, false);
         sys.t = t_start + half;
         self.advance(sys, dt, true);
         sys.t = t_start + dt;

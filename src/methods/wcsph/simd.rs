@@ -39,6 +39,8 @@ pub(super) trait F64x4:
     fn neg_mul_add(self, b: Self, c: Self) -> Self;
     /// Lane-wise `if self < b { x } else { y }`.
     fn lt_select(self, b: Self, x: Self, y: Self) -> Self;
+    /// Lane-wise `self + if a < b { v } else { 0 }`.
+    fn add_where_lt(self, a: Self, b: Self, v: Self) -> Self;
     /// 1 in the lanes l with j + l < end, 0 in the others.
     fn live(j: usize, end: usize) -> Self;
     /// (√x, 1/√x, 1/y) for x, y > 0: with one square root and one division (portable and
@@ -111,6 +113,10 @@ impl F64x4 for Portable {
     #[inline(always)]
     fn lt_select(self, b: Self, x: Self, y: Self) -> Self {
         Portable(std::array::from_fn(|l| if self.0[l] < b.0[l] { x.0[l] } else { y.0[l] }))
+    }
+    #[inline(always)]
+    fn add_where_lt(self, a: Self, b: Self, v: Self) -> Self {
+        self + a.lt_select(b, v, Self::splat(0.0))
     }
     #[inline(always)]
     fn live(j: usize, end: usize) -> Self {
@@ -205,6 +211,13 @@ mod avx2 {
             unsafe {
                 let m = _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, b.0);
                 Avx2(_mm256_blendv_pd(y.0, x.0, m))
+            }
+        }
+        #[inline(always)]
+        fn add_where_lt(self, a: Self, b: Self, v: Self) -> Self {
+            unsafe {
+                let m = _mm256_cmp_pd::<_CMP_LT_OQ>(a.0, b.0);
+                Avx2(_mm256_add_pd(self.0, _mm256_and_pd(m, v.0)))
             }
         }
         #[inline(always)]
@@ -310,6 +323,13 @@ mod avx512 {
             }
         }
         #[inline(always)]
+        fn add_where_lt(self, a: Self, b: Self, v: Self) -> Self {
+            unsafe {
+                let m = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a.0, b.0);
+                Avx512(_mm512_mask_add_pd(self.0, m, self.0, v.0))
+            }
+        }
+        #[inline(always)]
         fn live(j: usize, end: usize) -> Self {
             let n = end.saturating_sub(j).min(8);
             let m = ((1u32 << n) - 1) as __mmask8;
@@ -368,6 +388,7 @@ mod tests {
             x.neg_mul_add(y, y),
             x.lt_select(y, x, y),
             V::live(5, 7),
+            y.add_where_lt(x, y, x),
             z.max(V::splat(0.0)),
         ] {
             let mut s = [0.0; 8];
@@ -431,7 +452,9 @@ mod tests {
         let p = ops::<Portable>();
         assert_eq!(&p[..5], &[2.0, 1.0, -0.75, 11.0, 13.25]);
         assert_eq!(&p[45..50], &[1.0, 1.0, 0.0, 0.0, 2.0]);
-        assert_eq!(p[50], 0.0, "max(NaN, 0) = 0");
+        // y + (x < y ? x : 0): x = [1.5, −2, 0.25, 9], y = [0.5, 3, −1, 2]
+        assert_eq!(&p[50..55], &[0.5, 1.0, -1.0, 2.0, 2.5]);
+        assert_eq!(p[55], 0.0, "max(NaN, 0) = 0");
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
             #[target_feature(enable = "avx2,fma")]
@@ -455,7 +478,7 @@ mod tests {
             // repeat the first four (but for live, which has two live lanes in all)
             for (k, (x, y)) in a.iter().zip(&p).enumerate() {
                 let sum = k % 5 == 4 && k / 5 != 9;
-                let want = if sum && k / 5 != 10 { 2.0 * y } else { *y };
+                let want = if sum { 2.0 * y } else { *y };
                 assert_eq!(*x, want, "value {k}");
             }
         }
