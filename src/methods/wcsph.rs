@@ -456,8 +456,8 @@ impl Wcsph {
     }
 
     /// Sweep every block's pairs into its windows; returns the ordered neighbour entries
-    /// (pairs closer than 2h, counted both ways).
-    fn rates(&mut self, sys: &System) -> u64 {
+    /// (pairs closer than 2h, counted both ways) if `count`, else 0.
+    fn rates(&mut self, sys: &System, count: bool) -> u64 {
         let sweep = Sweep {
             k: self.consts(sys),
             f: self.fl.view(),
@@ -466,6 +466,7 @@ impl Wcsph {
             bbins: self.bbins.as_ref().expect("prepared"),
             near_boundary: &self.near_boundary,
             simd: self.simd,
+            count,
         };
         let blocks = &self.blocks;
         let [a0, a1, a2, a3, a4] = &mut self.acc;
@@ -628,32 +629,16 @@ impl Wcsph {
         let scale = rate_scale(&sys.kernel);
         let one_block = |bi: usize, part: &mut [&mut [f64]; 7], rates: &mut [&mut [f64]; 5]| {
             let blk = &blocks[bi];
-            // the rates: every window that holds a slot of the block, in block order, times
-            // what the pair loop left out
-            for (q, rq) in rates.iter_mut().enumerate() {
-                rq.fill(0.0);
-                for w in &blocks[blk.first..=bi] {
-                    let len = w.wend.min(blk.e).saturating_sub(blk.a);
-                    let from = w.off + blk.a - w.a;
-                    for (r, a) in rq[..len].iter_mut().zip(&acc[q][from..from + len]) {
-                        *r += a;
-                    }
-                }
-                rq.iter_mut().for_each(|r| *r *= scale[q]);
-            }
-            let [x, y, u, v, rho, por2, pr] = part;
-            let [ax, ay, drho, xsx, xsy] = rates;
             let r = blk.a..blk.e;
             let n_state = [&x0[r.clone()], &y0[r.clone()], &u0[r.clone()], &v0[r.clone()], &rho_n[r]];
-            let upd = Update { factor, g, eps, rho0, b, gamma };
-            let (state, rates, n_state) = ([x, y, u, v, rho, por2, pr], [&**ax, ay, drho, xsx, xsy], n_state);
+            let upd = Update { factor, g, eps, rho0, b, gamma, scale };
             #[cfg(target_arch = "x86_64")]
             if simd != Simd::Portable {
                 // SAFETY: the processor has AVX2 (`simd` is Avx2 or Avx512 only where it does)
-                unsafe { upd.run_avx2(state, rates, n_state) };
+                unsafe { upd.run_avx2(bi, blocks, acc, rates, part, n_state) };
                 return;
             }
-            upd.run(state, rates, n_state);
+            upd.run(bi, blocks, acc, rates, part, n_state);
         };
         if sys.threads > 1 {
             parts
@@ -669,8 +654,8 @@ impl Wcsph {
     }
 }
 
-/// The fluid update of `advance` for one block: (ρ, u, x) = (ρ, u, x)^n + factor · rates,
-/// then p and p/ρ².
+/// The fluid update of `advance` for one block: the rates from the block windows, then
+/// (ρ, u, x) = (ρ, u, x)^n + factor · rates, then p and p/ρ².
 struct Update {
     factor: f64,
     g: [f64; 2],
@@ -678,29 +663,54 @@ struct Update {
     rho0: f64,
     b: f64,
     gamma: f64,
+    /// `rate_scale`
+    scale: [f64; 5],
 }
 
 impl Update {
-    /// `state` = x, y, u, v, ρ, p/ρ², p; `rates` = ax, ay, dρ, XSPH x, XSPH y; `n` = x, y,
-    /// u, v, ρ at t^n; all of one length. Plain arithmetic (no fused multiply–adds), so the
-    /// AVX2 build gives the same numbers.
+    /// Block `bi`: `rates` (ax, ay, dρ, XSPH x, XSPH y, scratch) summed from every window
+    /// `acc` of `blocks` that holds a slot of the block, in block order; `state` = x, y, u, v,
+    /// ρ, p/ρ², p and `n` = x, y, u, v, ρ at t^n of the block. Plain arithmetic (no fused
+    /// multiply–adds), so the AVX2 build gives the same numbers.
     #[inline(always)]
-    fn run(&self, state: [&mut &mut [f64]; 7], rates: [&[f64]; 5], n: [&[f64]; 5]) {
+    fn run(
+        &self,
+        bi: usize,
+        blocks: &[Block; BLOCKS],
+        acc: &[Vec<f64>; 5],
+        rates: &mut [&mut [f64]; 5],
+        state: &mut [&mut [f64]; 7],
+        n: [&[f64]; 5],
+    ) {
+        let blk = &blocks[bi];
+        for (q, rq) in rates.iter_mut().enumerate() {
+            rq.fill(0.0);
+            for w in &blocks[blk.first..=bi] {
+                let len = w.wend.min(blk.e).saturating_sub(blk.a);
+                let from = w.off + blk.a - w.a;
+                for (r, a) in rq[..len].iter_mut().zip(&acc[q][from..from + len]) {
+                    *r += a;
+                }
+            }
+        }
         let [x, y, u, v, rho, por2, pr] = state;
         let len = x.len();
         let (y, u, v, rho, por2, pr) =
             (&mut y[..len], &mut u[..len], &mut v[..len], &mut rho[..len], &mut por2[..len], &mut pr[..len]);
-        let [ax, ay, drho, xsx, xsy] = rates.map(|r| &r[..len]);
+        let [ax, ay, drho, xsx, xsy] = rates;
+        let [ax, ay, drho, xsx, xsy] = [&ax[..len], &ay[..len], &drho[..len], &xsx[..len], &xsy[..len]];
         let [x0, y0, u0, v0, rho_n] = n.map(|r| &r[..len]);
-        let Update { factor, g, eps, rho0, b, gamma } = *self;
+        let Update { factor, g, eps, rho0, b, gamma, scale } = *self;
+        // the pair loop's sums times what it left out
+        let [s0, s1, s2, s3, s4] = scale;
         // `tait_pressure`, with its γ = 7 branch taken out of the loop
         if gamma == 7.0 {
             for t in 0..len {
-                let dpx = u[t] + eps * xsx[t];
-                let dpy = v[t] + eps * xsy[t];
-                let rr = rho_n[t] + factor * drho[t];
-                u[t] = u0[t] + factor * (ax[t] + g[0]);
-                v[t] = v0[t] + factor * (ay[t] + g[1]);
+                let dpx = u[t] + eps * (xsx[t] * s3);
+                let dpy = v[t] + eps * (xsy[t] * s4);
+                let rr = rho_n[t] + factor * (drho[t] * s2);
+                u[t] = u0[t] + factor * (ax[t] * s0 + g[0]);
+                v[t] = v0[t] + factor * (ay[t] * s1 + g[1]);
                 x[t] = x0[t] + factor * dpx;
                 y[t] = y0[t] + factor * dpy;
                 let xr = rr * (1.0 / rho0);
@@ -712,11 +722,11 @@ impl Update {
             }
         } else {
             for t in 0..len {
-                let dpx = u[t] + eps * xsx[t];
-                let dpy = v[t] + eps * xsy[t];
-                let rr = rho_n[t] + factor * drho[t];
-                u[t] = u0[t] + factor * (ax[t] + g[0]);
-                v[t] = v0[t] + factor * (ay[t] + g[1]);
+                let dpx = u[t] + eps * (xsx[t] * s3);
+                let dpy = v[t] + eps * (xsy[t] * s4);
+                let rr = rho_n[t] + factor * (drho[t] * s2);
+                u[t] = u0[t] + factor * (ax[t] * s0 + g[0]);
+                v[t] = v0[t] + factor * (ay[t] * s1 + g[1]);
                 x[t] = x0[t] + factor * dpx;
                 y[t] = y0[t] + factor * dpy;
                 let pp = tait_pressure(rr, rho0, b, gamma);
@@ -729,8 +739,16 @@ impl Update {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(&self, state: [&mut &mut [f64]; 7], rates: [&[f64]; 5], n: [&[f64]; 5]) {
-        self.run(state, rates, n)
+    unsafe fn run_avx2(
+        &self,
+        bi: usize,
+        blocks: &[Block; BLOCKS],
+        acc: &[Vec<f64>; 5],
+        rates: &mut [&mut [f64]; 5],
+        state: &mut [&mut [f64]; 7],
+        n: [&[f64]; 5],
+    ) {
+        self.run(bi, blocks, acc, rates, state, n)
     }
 }
 
@@ -765,6 +783,8 @@ struct Sweep<'a> {
     near_boundary: &'a [bool],
     /// Which build of the pair loop runs.
     simd: Simd,
+    /// Count the pairs closer than 2h (for the neighbour-pairs figure; once per step).
+    count: bool,
 }
 
 /// The builds of the pair loop.
@@ -881,8 +901,8 @@ struct Terms<V> {
     /// max(2 − q, 0) and max(1 − q, 0), for W
     t2: V,
     t1: V,
-    /// 1 in live lanes closer than 2h
-    hit: V,
+    /// r², clamped
+    r2: V,
 }
 
 /// Eqs. (6)–(9) for particle `me` and the four slots from `j` of `o`; `live` is 0 in lanes
@@ -930,8 +950,7 @@ unsafe fn terms<V: F64x4>(c: &VConsts<V>, me: &Me<V>, o: &ColsRef, j: usize, liv
     let mu = ur.min(c.zero) * inv_d2;
     let pi = c.av_beta2.mul_add(mu, c.minus_av_a2) * mu * inv_rs;
     let coef = me.por2 + por2j + pi;
-    let hit = r2.lt_select(c.r2_max, live, c.zero);
-    Terms { rx, ry, ux, uy, f, ur, coef, inv_rs, t2, t1, hit }
+    Terms { rx, ry, ux, uy, f, ur, coef, inv_rs, t2, t1, r2 }
 }
 
 /// `o[jw..jw + 4] += m · v`.
@@ -998,67 +1017,99 @@ impl Sweep<'_> {
         assert!(out.acc.iter().all(|a| a.len() == wlen));
         let mut hits = V::splat(0.0);
         let blen = out.bacc.len();
+        // the slots and window entries the per-particle code below reads without checks
+        assert!(blk.e <= nf && blk.e - blk.a <= wlen);
         let mut s = blk.a;
         while s < blk.e {
             // the slots of one cell share their candidate runs, but for the start of the first
             let (cx, cy) = self.fbins.slot_xy(s);
             let cell = self.fbins.slot_cell(s);
             let cell_end = self.fbins.cell_slots(cell).1.min(blk.e);
-            let mut runs = self.fbins.forward_runs(s);
+            let runs = self.fbins.forward_runs(s);
             // every run ends at or before the last particle, and its last vector stays inside
-            // the padding and the block's window
-            // (one branch-free check per cell: `|` and `&` on bools)
+            // the padding and the block's window (one branch-free check per cell)
             let ok = runs.iter().fold(true, |ok, &(ra, rb)| {
                 ok & ((ra >= rb) | ((ra > s) & (rb <= nf) & (rb + V::LANES <= blk.a + wlen + 1)))
             });
             assert!(ok, "a candidate run leaves the columns or the window");
-            let near = self.near_boundary[cell];
-            let bruns = if near { self.bbins.runs_around(cx, cy) } else { [(0, 0); 5] };
-            let ok = bruns.iter().fold(true, |ok, &(ra, rb)| {
-                ok & ((ra >= rb) | ((ra >= blk.ba) & (rb <= nb) & (rb + V::LANES <= blk.ba + blen + 1)))
-            });
-            assert!(ok, "a boundary run leaves the columns or the window");
-            for s in s..cell_end {
-                runs[0].0 = s + 1;
-                let me = Me {
-                    x: V::splat(f.x[s]),
-                    y: V::splat(f.y[s]),
-                    u: V::splat(f.u[s]),
-                    v: V::splat(f.v[s]),
-                    rho: V::splat(f.rho[s]),
-                    por2: V::splat(f.por2[s]),
-                    mass: V::splat(f.mass[s]),
-                };
-                let mut acc = Acc([V::splat(0.0); 6]);
-                for &(ra, rb) in &runs {
-                    let mut j = ra;
-                    while j < rb {
-                        // SAFETY: j + LANES <= rb − 1 + LANES <= nf + PAD (columns) and
-                        // j − a + LANES <= wlen (windows), by the asserts above
-                        unsafe { self.fluid_vector(&c, &me, j, j - blk.a, V::live(j, rb), &mut acc, out) };
-                        j += V::LANES;
-                    }
+            if self.near_boundary[cell] {
+                let bruns = self.bbins.runs_around(cx, cy);
+                let ok = bruns.iter().fold(true, |ok, &(ra, rb)| {
+                    ok & ((ra >= rb) | ((ra >= blk.ba) & (rb <= nb) & (rb + V::LANES <= blk.ba + blen + 1)))
+                });
+                assert!(ok, "a boundary run leaves the columns or the window");
+                for s in s..cell_end {
+                    // SAFETY: s < blk.e, and the runs are checked above
+                    unsafe { self.slot(&c, s, runs, &bruns, blk, out, &mut hits) };
                 }
-                for &(ra, rb) in if near { &bruns[..] } else { &[] } {
-                    let mut j = ra;
-                    while j < rb {
-                        // SAFETY: as for the fluid runs, with the boundary columns and window
-                        unsafe {
-                            self.boundary_vector(&c, &me, j, j - blk.ba, V::live(j, rb), &mut acc, out)
-                        };
-                        j += V::LANES;
-                    }
+            } else {
+                for s in s..cell_end {
+                    // SAFETY: as above
+                    unsafe { self.slot(&c, s, runs, &[], blk, out, &mut hits) };
                 }
-                let t = s - blk.a;
-                for (o, a) in out.acc.iter_mut().zip(&acc.0[..5]) {
-                    o[t] += a.sum();
-                }
-                hits = hits + acc.0[5];
             }
             s = cell_end;
         }
         // each pair met once is two ordered entries
         out.entries = 2.0 * hits.sum();
+    }
+
+    /// The pairs of fluid slot `s` with its cell's candidate runs `runs` (the first cut to
+    /// the slots after `s`) and boundary runs `bruns`.
+    ///
+    /// # Safety
+    /// `blk.a <= s < blk.e` with `blk.e` within the fluid columns and `blk.e − blk.a` within
+    /// the window; the runs as checked in `block_with`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn slot<V: F64x4>(
+        &self,
+        c: &VConsts<V>,
+        s: usize,
+        mut runs: [(usize, usize); 3],
+        bruns: &[(usize, usize)],
+        blk: &Block,
+        out: &mut BlockOut,
+        hits: &mut V,
+    ) {
+        let f = &self.f;
+        // SAFETY: s < blk.e <= the fluid column length (the caller's contract)
+        let me = unsafe {
+            Me {
+                x: V::splat(*f.x.get_unchecked(s)),
+                y: V::splat(*f.y.get_unchecked(s)),
+                u: V::splat(*f.u.get_unchecked(s)),
+                v: V::splat(*f.v.get_unchecked(s)),
+                rho: V::splat(*f.rho.get_unchecked(s)),
+                por2: V::splat(*f.por2.get_unchecked(s)),
+                mass: V::splat(*f.mass.get_unchecked(s)),
+            }
+        };
+        runs[0].0 = s + 1;
+        let mut acc = Acc([V::splat(0.0); 6]);
+        for &(ra, rb) in &runs {
+            let mut j = ra;
+            while j < rb {
+                // SAFETY: j + LANES <= rb − 1 + LANES <= nf + PAD (columns) and
+                // j − a + LANES <= wlen (windows), by the checks in `block_with`
+                unsafe { self.fluid_vector(c, &me, j, j - blk.a, V::live(j, rb), &mut acc, out) };
+                j += V::LANES;
+            }
+        }
+        for &(ra, rb) in bruns {
+            let mut j = ra;
+            while j < rb {
+                // SAFETY: as for the fluid runs, with the boundary columns and window
+                unsafe { self.boundary_vector(c, &me, j, j - blk.ba, V::live(j, rb), &mut acc, out) };
+                j += V::LANES;
+            }
+        }
+        let t = s - blk.a;
+        for (o, a) in out.acc.iter_mut().zip(&acc.0[..5]) {
+            // SAFETY: t < blk.e − blk.a <= the window length (the caller's contract)
+            unsafe { *o.get_unchecked_mut(t) += a.sum() };
+        }
+        *hits = *hits + acc.0[5];
     }
 
     /// One fluid–fluid vector: both sides, the neighbours' into the window from `jw`.
@@ -1090,7 +1141,10 @@ impl Sweep<'_> {
         a[2] = mj.mul_add(side[2], a[2]);
         a[3] = mj.neg_mul_add(side[3], a[3]);
         a[4] = mj.neg_mul_add(side[4], a[4]);
-        a[5] = a[5] + t.hit;
+        if self.count {
+            // live lanes closer than 2h
+            a[5] = a[5].add_where_lt(t.r2, c.r2_max, live);
+        }
         // the neighbours' side: ∇_j W_ji = −∇_i W_ij and u_ji = −u_ij
         for (o, v) in out.acc.iter_mut().zip(side) {
             // SAFETY: the caller's contract
@@ -1123,7 +1177,10 @@ impl Sweep<'_> {
         a[0] = mj.neg_mul_add(sf * t.rx, a[0]);
         a[1] = mj.neg_mul_add(sf * t.ry, a[1]);
         a[2] = mj.mul_add(dr, a[2]);
-        a[5] = a[5] + t.hit;
+        if self.count {
+            // live lanes closer than 2h
+            a[5] = a[5].add_where_lt(t.r2, c.r2_max, live);
+        }
         // SAFETY: the caller's contract
         unsafe { add_into(out.bacc, jw, me.mass, dr) };
     }
@@ -1193,14 +1250,14 @@ impl Method for Wcsph {
         info.t_neighbours = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         // stage 1: rates at t^n, advance to t^{n+1/2}
-        let entries = self.rates(sys);
+        let entries = self.rates(sys, true);
         sys.neighbour_entries += entries + self.b_entries;
         let half = 0.5 * dt;
         self.advance(sys, half, false);
         let t_start = sys.t;
         sys.t = t_start + half;
         // stage 2: rates at t^{n+1/2} (same bins), full step from t^n
-        self.rates(sys);
+        self.rates(sys, false);
         sys.t = t_start + half;
         self.advance(sys, dt, true);
         sys.t = t_start + dt;
