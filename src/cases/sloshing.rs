@@ -26,11 +26,20 @@ pub fn first_natural_frequency(l: f64, d: f64, g: f64) -> f64 {
 }
 
 fn check_positive(fields: &[(&str, f64)]) -> Result<(), CaseError> {
+    check_fields(fields, |v| v > 0.0, "positive")
+}
+
+fn check_non_negative(fields: &[(&str, f64)]) -> Result<(), CaseError> {
+    check_fields(fields, |v| v >= 0.0, "zero or positive")
+}
+
+/// The first field that is not finite or fails `ok`, as a located case error.
+fn check_fields(fields: &[(&str, f64)], ok: impl Fn(f64) -> bool, what: &str) -> Result<(), CaseError> {
     for &(field, v) in fields {
-        if !(v > 0.0 && v.is_finite()) {
+        if !(ok(v) && v.is_finite()) {
             return Err(CaseError::Invalid {
                 field: field.into(),
-                reason: format!("must be positive, got {v}"),
+                reason: format!("must be {what}, got {v}"),
             });
         }
     }
@@ -220,12 +229,7 @@ impl SloshingSmall {
             ("rho0", q.rho0),
             ("g", q.g),
         ])?;
-        if !(q.a0_over_d >= 0.0 && q.a0_over_d.is_finite()) {
-            return Err(CaseError::Invalid {
-                field: "a0_over_d".into(),
-                reason: format!("must be zero or positive, got {}", q.a0_over_d),
-            });
-        }
+        check_non_negative(&[("a0_over_d", q.a0_over_d)])?;
         if q.analytic_modes == 0 {
             return Err(CaseError::Invalid {
                 field: "analytic_modes".into(),
@@ -573,18 +577,8 @@ impl Case for SloshingViolent {
             ("rho0", q.rho0),
             ("g", q.g),
         ])?;
-        if !(q.a0 >= 0.0 && q.a0.is_finite()) {
-            return Err(CaseError::Invalid {
-                field: "a0".into(),
-                reason: format!("must be zero or positive, got {}", q.a0),
-            });
-        }
-        if !(q.impact_skip_periods >= 0.0 && q.impact_skip_periods.is_finite()) {
-            return Err(CaseError::Invalid {
-                field: "impact_skip_periods".into(),
-                reason: format!("must be zero or positive, got {}", q.impact_skip_periods),
-            });
-        }
+        check_non_negative(&[("a0", q.a0)])?;
+        check_non_negative(&[("impact_skip_periods", q.impact_skip_periods)])?;
         for (k, s) in q.sensors.iter().enumerate() {
             if !(s.height >= 0.0 && s.height <= q.tank_height) {
                 return Err(CaseError::Invalid {
