@@ -12,6 +12,7 @@ use isphr::cases::tank::{set_hydrostatic_pressure, FluidBlock, Tank, WallOffset}
 use isphr::cases::Case;
 use isphr::core::body_force::BodyForce;
 use isphr::core::kernel::CubicSpline;
+use isphr::core::method::Method;
 use isphr::core::particles::Kind;
 use isphr::core::system::{Physics, System};
 use isphr::core::time_loop::{run, RunControl, RunOutput};
@@ -21,9 +22,12 @@ use isphr::methods::wcsph::{Wcsph, WcsphParams};
 /// ρgd, no fluid particle moves more than 0.1 s, the surface row stays flat within 0.1 s.
 #[test]
 fn wcsph_still_water_stays_at_rest() {
-    // h/s = 1.3: at h/s ≥ 1.5 the cubic spline's pairing instability sets in on the square
-    // lattice (measured: at 1.5 the largest displacement reaches 0.8 s by t = 1.2 s, at 1.8 it
-    // is 0.4 s by t = 2 s), so WCSPH at rest is tested where the kernel is stable
+    // h/s = 1.3: at h/s ≥ 1.5 the square lattice of the cubic spline rearranges (measured at
+    // M = 800: at 1.5 the largest displacement grows from 0.02 s at t = 0.7 s to 0.9 s at 1.4 s
+    // and 1.06 s at 2 s; at 1.8 the bottom fluid row slides along the wall row below it, 0.014 s at t = 0.9 s, 0.41 s
+    // at t = 2 s, while the surface stays flat within 0.02 s; Thomas & Couchman's kernel
+    // gradient, flat inside q < 2/3, does not stop it: 0.49 s), so WCSPH at rest is tested where
+    // the lattice is stable
     let case = StillWater {
         params: StillWaterParams {
             particles: 800,
@@ -75,12 +79,13 @@ fn dam_break_front_error(m: usize) -> (f64, usize, RunOutput) {
 /// Dam break against Martin & Moyce (§12.1): mean relative front error over 0.5 ≤ T ≤ 2.5.
 #[test]
 fn wcsph_dam_break_front_against_martin_moyce() {
-    // Measured on this code (2026-12-13, AVX2+FMA pair loop): 0.0550 at M = 800, 0.0275 at
-    // M = 3200 (the portable build gave 0.0586 and 0.0266: summation order and fused multiply–adds
-    // move the front by a fraction of a spacing). The band of ±0.01 absorbs such changes of
+    // Measured on this code (2026-12-13, AVX-512 pair loop, `dry_walls_push: false`): 0.0527 at
+    // M = 800, 0.0298 at M = 3200 (plain dynamic boundary particles gave 0.0550 and 0.0275, the
+    // portable build 0.0586 and 0.0266: summation order and fused multiply–adds move the front by
+    // a fraction of a spacing). The band of ±0.01 absorbs such changes of
     // rounding, and any real change of the front shows. The paper's WCSPH front leads
     // the experiment slightly; both stay well inside the 10 % a good WCSPH reaches.
-    for &(m, measured) in &[(800usize, 0.0550), (3200, 0.0275)] {
+    for &(m, measured) in &[(800usize, 0.0527), (3200, 0.0298)] {
         let (err, n, _) = dam_break_front_error(m);
         eprintln!("dam break WCSPH M = {m}: front error {err:.4} over {n} points");
         assert_eq!(n, 8, "the 8 Martin & Moyce points with 0.5 ≤ T ≤ 2.5 are all covered");
@@ -161,7 +166,7 @@ fn sloshing(particles: usize, a0_over_d: f64, h_over_s: f64) -> SloshingSmall {
 /// with the constant body force (0, −g). And it stays at rest like the still-water case.
 #[test]
 fn wcsph_swaying_frame_with_zero_amplitude_is_the_still_tank() {
-    // h/s = 1.3 as in `wcsph_still_water_stays_at_rest` (the cubic spline pairs at h/s ≥ 1.5)
+    // h/s = 1.3 as in `wcsph_still_water_stays_at_rest` (the square lattice rearranges at h/s ≥ 1.5)
     let case = sloshing(288, 0.0, 1.3);
     let setup = case.setup().unwrap();
     assert!(matches!(setup.body_force, BodyForce::Sway { a0, .. } if a0 == 0.0));
@@ -241,16 +246,62 @@ fn wcsph_small_sloshing_follows_linear_theory() {
          quarter column E {e_quarter:.3e}, still drift {eq_drift:.3e}, η = 0 would give {eq_zero:.3e}, correlation {c_quarter:.3}"
     );
     assert_eq!(e_metric, e_raw);
-    // Measured (2026-12-13, identical to 4 digits with ISPHR_NO_AVX2=1): wall column E_rη 5.195e-3,
-    // still-tank drift alone 5.059e-3, η = 0 would give 1.475e-3, correlation with theory 0.241;
-    // quarter column E 6.28e-4 (η = 0: 8.85e-4, drift alone 4.96e-4), correlation 0.909.
-    // The wall column's surface particle sinks next to the dry wall particles above it (WCSPH's
-    // dynamic boundary: they carry p = 0 and push it down), in the still tank as much as in the swaying
-    // one, so E_rη at the wall measures that drift. Away from the wall the surface follows linear
-    // theory in phase and shape: the frame, the forcing and the analytic solution agree.
+    // Measured (2026-12-13, with `dry_walls_push: false`, the default): wall column E_rη 1.463e-3,
+    // still-tank drift alone 3.34e-4, η = 0 would give 1.475e-3, correlation with theory 0.262;
+    // quarter column E 4.98e-4 (η = 0: 8.85e-4, drift alone 2.9e-5), correlation 0.948. With plain
+    // dynamic boundary particles (`dry_walls_push: true`) the wall column's surface particle sank next
+    // to the dry wall particles above it, pushed down by its own pressure: E_rη 5.195e-3, of which
+    // the still-tank drift 5.059e-3; quarter column 6.28e-4, correlation 0.909. At M = 288 the wall
+    // signal (≤ 4e-3 d) is 5 % of a spacing, and the wall column does not follow theory yet in the
+    // first 1.5 periods; away from the wall the surface does, in phase and shape: the frame, the
+    // forcing and the analytic solution agree.
     assert!(c_quarter > 0.85, "quarter column correlation with theory {c_quarter}");
     assert!(e_quarter < 0.8 * eq_zero, "quarter column E {e_quarter} vs {eq_zero} for η = 0");
     // the wall-column value as measured, ±5 %: a regression band for changes of the method or probe
-    assert!((e_raw / 5.195e-3 - 1.0).abs() < 0.05, "wall column E_rη {e_raw}");
-    assert!((e_still / 5.059e-3 - 1.0).abs() < 0.05, "still-tank drift {e_still}");
+    assert!((e_raw / 1.463e-3 - 1.0).abs() < 0.05, "wall column E_rη {e_raw}");
+    assert!((e_still / 3.338e-4 - 1.0).abs() < 0.05, "still-tank drift {e_still}");
+}
+
+/// The dry-wall rule of WCSPH (`dry_walls_push`, §3 walls [C]): a fluid particle at pressure
+/// p_i below a boundary particle at p = 0, no gravity, at rest. With plain dynamic boundary
+/// particles the pair pushes it away with its own pressure, a_i = −m_j (p_i/ρi²) ∇_i W_ij
+/// exactly; with the default the dry particle takes no part of p_i and exerts nothing.
+#[test]
+fn wcsph_dry_wall_pushes_only_when_asked() {
+    let (s, rho0, p_i) = (0.01, 1000.0, 500.0);
+    let kernel = CubicSpline::from_spacing(s, 1.8);
+    let physics = Physics { rho0, g: 9.81, nu: 1e-6, l_ref: 0.5 };
+    let accel = |push: bool| {
+        let mut p = isphr::core::particles::Particles::with_capacity(2);
+        p.push(Kind::Fluid, [0.0, 0.0], rho0, rho0 * s * s, [0.0; 2]);
+        p.push(Kind::Wall, [0.0, s], rho0, rho0 * s * s, [0.0, -1.0]);
+        p.p[0] = p_i;
+        let mut sys = System::new(
+            p,
+            kernel,
+            s,
+            physics,
+            BodyForce::Constant([0.0, 0.0]),
+            ([-0.1, -0.1], [0.1, 0.1]),
+            1,
+        );
+        let mut m = Wcsph::new(WcsphParams { dry_walls_push: push, ..Default::default() });
+        m.prepare(&mut sys).unwrap();
+        let (rho_i, m_j) = (sys.particles.rho[0], sys.particles.mass[1]);
+        assert_eq!(sys.particles.p[1], 0.0, "the wall particle is dry");
+        let dt = 1e-7;
+        sys.step = 1;
+        m.step(&mut sys, dt).unwrap();
+        let a = [sys.particles.vel[0][0] / dt, sys.particles.vel[0][1] / dt];
+        // the exact pair force of (4a) with p_j = 0: r_ij = (0, −s)
+        let f = kernel.grad_factor(s);
+        let exact_y = -m_j * sys.particles.p[0] / (rho_i * rho_i) * f * (-s);
+        (a, exact_y)
+    };
+    let (a, exact_y) = accel(true);
+    assert!(exact_y < 0.0, "the dry particle above pushes down");
+    assert_eq!(a[0], 0.0);
+    assert!((a[1] / exact_y - 1.0).abs() < 1e-6, "a_y = {} against {exact_y}", a[1]);
+    let (a, _) = accel(false);
+    assert_eq!(a, [0.0, 0.0], "the dry particle exerts nothing");
 }

@@ -3,7 +3,8 @@
 //! Continuity (7) for every particle, momentum (6) with Monaghan's artificial viscosity (8)
 //! for fluid particles, Tait equation of state (3), XSPH (9), and a fixed-step two-stage
 //! midpoint predictor–corrector [C]. Wall and dummy particles are dynamic boundary
-//! particles: fixed, density by (7), pressure by (3). The fluid is binned into cells once per
+//! particles: fixed, density by (7), pressure by (3); one without pressure (dry) exerts no
+//! force built from the fluid particle's own pressure (`dry_walls_push`). The fluid is binned into cells once per
 //! step and both stages sweep those cells with the stage's positions: at the midpoint a pair
 //! is left out only if it came within 2h from beyond the cell block of t^n (as with
 //! neighbour lists built at t^n, which leave out every pair that was not within 2h then).
@@ -42,6 +43,11 @@ pub struct WcsphParams {
     /// without it, boundary densities fall below ρ0 where the column leaves a wall and the
     /// negative pressure holds a film of fluid on it.
     pub clamp_boundary_density: bool,
+    /// Whether a wall or dummy particle without pressure (p ≤ 0: dry, its density clamped at
+    /// ρ0) takes the fluid particle's own term p_i/ρi² of the symmetric pressure force (4a) [C].
+    /// `false` [default]: it does not, so that the dry wall above the water no longer pushes
+    /// the surface particles next to it down; `true` is plain dynamic boundary particles.
+    pub dry_walls_push: bool,
 }
 
 impl Default for WcsphParams {
@@ -54,6 +60,7 @@ impl Default for WcsphParams {
             xsph_eps: 0.01,
             eta2_over_h2: 0.01,
             clamp_boundary_density: true,
+            dry_walls_push: false,
         }
     }
 }
@@ -178,6 +185,8 @@ struct PairConsts {
     r2_max: f64,
     /// (10⁻¹² h)²: the smallest r² the pair terms see
     r2_min: f64,
+    /// Leave the fluid particle's own pressure term out with boundary particles at p ≤ 0
+    dry_walls_passive: bool,
 }
 
 /// What the accumulated sums are multiplied by once per particle: the pair loop leaves out
@@ -306,6 +315,7 @@ impl Wcsph {
             av_beta2: 2.0 * self.params.av_beta * h * h,
             r2_max: k.support() * k.support(),
             r2_min: (1e-12 * h) * (1e-12 * h),
+            dry_walls_passive: !self.params.dry_walls_push,
         }
     }
 
@@ -849,6 +859,7 @@ struct VConsts<V> {
     four: V,
     three_halves: V,
     r2_min: V,
+    min_positive: V,
 }
 
 impl<V: F64x4> VConsts<V> {
@@ -868,6 +879,7 @@ impl<V: F64x4> VConsts<V> {
             four: V::splat(4.0),
             three_halves: V::splat(1.5),
             r2_min: V::splat(k.r2_min),
+            min_positive: V::splat(f64::MIN_POSITIVE),
         }
     }
 }
@@ -1171,7 +1183,15 @@ impl Sweep<'_> {
     ) {
         // SAFETY: the caller's contract
         let (t, mj) = unsafe { (terms(c, me, &self.b, j, live), V::load(self.b.mass, j)) };
-        let sf = t.coef * t.f;
+        let coef = if self.k.dry_walls_passive {
+            // SAFETY: the caller's contract
+            let por2j = unsafe { V::load(self.b.por2, j) };
+            // p_j ≤ 0 (below the smallest normal positive p/ρ²): without p_i/ρi²
+            por2j.lt_select(c.min_positive, t.coef - me.por2, t.coef)
+        } else {
+            t.coef
+        };
+        let sf = coef * t.f;
         let dr = t.f * t.ur;
         let a = &mut acc.0;
         a[0] = mj.neg_mul_add(sf * t.rx, a[0]);
