@@ -2,13 +2,21 @@
 //! row by row into a [`CsrMatrix`], with interior rows ~ 1/s² and wall rows ~ 1/s, so each row is scaled by
 //! its largest |a_ij| before solving. Two solvers: faer's sparse LU (`Par::Seq`, symbolic factorisation
 //! reused while the pattern repeats) and BiCGSTAB (van der Vorst 1992) with ILU(0), Jacobi or no
-//! preconditioner. Imports std, faer and thiserror only.
+//! preconditioner.
+//!
+//! The BiCGSTAB kernels work on a compact copy of the pattern (u32 columns; the ILU(0) factors split into
+//! L rows in forward order and U rows in backward order, so each triangular sweep reads its arrays front to
+//! back). Every sum runs over fixed lanes: a sparse row over 4 accumulators (entry k into lane k mod 4), a
+//! dense inner product over 8, combined pairwise; with [`LinearSolver::set_parallel`] the matrix–vector
+//! products split their rows over the rayon pool in fixed blocks. No sum depends on the split, so results
+//! are the same for every thread count. Imports std, rayon, faer and thiserror only.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
 use faer::sparse::linalg::LuError;
 use faer::sparse::{FaerError, SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par};
+use rayon::prelude::*;
 
 /// Most LU solves per call: one solve plus up to two steps of iterative refinement
 /// x ← x + (DA)⁻¹ D (b − A x), used only when the first solve misses `rtol`.
@@ -17,6 +25,43 @@ const LU_MAX_SOLVES: u32 = 3;
 /// A BiCGSTAB inner product (u, w) counts as zero when |(u, w)| ≤ ε ‖u‖ ‖w‖, i.e. the cosine of the angle
 /// between the vectors is below rounding.
 const BREAKDOWN_COSINE: f64 = f64::EPSILON;
+
+/// Rows per task of a parallel matrix–vector product.
+const PAR_ROWS: usize = 512;
+
+/// Sparse row sum Σ_k v_k x[c_k] over 4 lanes (entry k into lane k mod 4), combined (l0 + l1) + (l2 + l3).
+#[inline(always)]
+fn row_dot(cols: &[u32], vals: &[f64], x: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let mut cc = cols.chunks_exact(4);
+    let mut vc = vals.chunks_exact(4);
+    for (c, v) in (&mut cc).zip(&mut vc) {
+        for l in 0..4 {
+            acc[l] += v[l] * x[c[l] as usize];
+        }
+    }
+    for (l, (&c, &v)) in cc.remainder().iter().zip(vc.remainder()).enumerate() {
+        acc[l] += v * x[c as usize];
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
+/// Puts a row of (column, value) pairs in canonical form in place: sorted by column, pairs with the same
+/// column summed in increasing order of value (so the sum does not depend on the order they came in).
+/// Returns the number of pairs left at the front of `row`. In place and allocation-free.
+pub fn canonical_row(row: &mut [(usize, f64)]) -> usize {
+    row.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut w = 0;
+    for r in 0..row.len() {
+        if w > 0 && row[w - 1].0 == row[r].0 {
+            row[w - 1].1 += row[r].1;
+        } else {
+            row[w] = row[r];
+            w += 1;
+        }
+    }
+    w
+}
 
 /// Square or rectangular sparse matrix in compressed sparse row form.
 ///
@@ -88,18 +133,35 @@ impl CsrMatrix {
             assert!(col < self.n_cols, "column {col} out of range for {} columns", self.n_cols);
             self.row_scratch.push((col, value));
         }
-        // In place and allocation-free (unlike the stable sort).
-        self.row_scratch.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-        let start = self.col_indices.len();
-        for &(col, value) in &self.row_scratch {
-            if self.col_indices.len() > start && self.col_indices.last() == Some(&col) {
-                *self.values.last_mut().expect("pushed with the column") += value;
-            } else {
+        let len = canonical_row(&mut self.row_scratch);
+        for &(col, value) in &self.row_scratch[..len] {
+            self.col_indices.push(col);
+            self.values.push(value);
+        }
+        self.row_offsets.push(self.col_indices.len());
+    }
+
+    /// Appends rows already in the form [`canonical_row`] gives (sorted by column, no repeated column):
+    /// row r is the next `lengths[r]` pairs of `entries`. The same matrix as pushing each row with
+    /// [`CsrMatrix::push_row`], without its sort; lets callers canonicalise rows in parallel.
+    ///
+    /// # Panics
+    /// If a column is `>= n_cols`, a row is not sorted with distinct columns, or the lengths do not add
+    /// up to `entries.len()`.
+    pub fn extend_canonical_rows(&mut self, entries: &[(usize, f64)], lengths: &[u32]) {
+        let mut k = 0;
+        for &len in lengths {
+            let row = &entries[k..k + len as usize];
+            k += len as usize;
+            for (m, &(col, value)) in row.iter().enumerate() {
+                assert!(col < self.n_cols, "column {col} out of range for {} columns", self.n_cols);
+                assert!(m == 0 || row[m - 1].0 < col, "row not sorted by distinct columns");
                 self.col_indices.push(col);
                 self.values.push(value);
             }
+            self.row_offsets.push(self.col_indices.len());
         }
-        self.row_offsets.push(self.col_indices.len());
+        assert_eq!(k, entries.len(), "row lengths do not cover the entries");
     }
 
     /// Number of rows pushed so far.
@@ -272,6 +334,8 @@ struct Krylov {
     s: Vec<f64>,
     s_hat: Vec<f64>,
     t: Vec<f64>,
+    /// Unscaled residual b − A x of the last `scaled_residual`.
+    res: Vec<f64>,
 }
 
 /// Factored preconditioner of DA.
@@ -279,10 +343,20 @@ struct Krylov {
 struct PreconditionerFactors {
     /// ILU(0): strict lower part holds L (unit diagonal implied), the rest U, in the CSR order of A.
     ilu_values: Vec<f64>,
+    /// ILU(0) for the sweeps: row i of L (strict lower part) at `l_off[i]..l_off[i + 1]` of `l_cols`,
+    /// `l_vals`; row n − 1 − q of U (strict upper part) at `u_off[q]..u_off[q + 1]` of `u_cols`, `u_vals`;
+    /// u_ii in `u_diag`.
+    l_off: Vec<u32>,
+    l_cols: Vec<u32>,
+    l_vals: Vec<f64>,
+    u_off: Vec<u32>,
+    u_cols: Vec<u32>,
+    u_vals: Vec<f64>,
+    u_diag: Vec<f64>,
     /// Position of a_ii in the CSR arrays.
     diag_pos: Vec<usize>,
-    /// Column → position in the current row, `usize::MAX` elsewhere (ILU(0) factorisation only).
-    position_of_col: Vec<usize>,
+    /// Column → position in the current row, the spare slot `nnz` elsewhere (ILU(0) factorisation only).
+    position_of_col: Vec<u32>,
     /// Jacobi: 1 / (DA)_ii.
     inv_diag: Vec<f64>,
 }
@@ -308,6 +382,10 @@ struct SparseLuCache {
 /// each time step.
 #[derive(Default)]
 pub struct LinearSolver {
+    /// Columns of the matrix being solved, as u32 (the BiCGSTAB kernels' copy of the pattern).
+    cols: Vec<u32>,
+    /// Split the matrix–vector products over the rayon pool.
+    parallel: bool,
     scaling: RowScaling,
     krylov: Krylov,
     factors: PreconditionerFactors,
@@ -319,6 +397,41 @@ impl LinearSolver {
     /// Solver with no scratch allocated yet; the first call sizes it.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Split the matrix–vector products of BiCGSTAB and of the residual over the current rayon pool (in
+    /// fixed blocks of rows: the result does not change). Off by default.
+    pub fn set_parallel(&mut self, parallel: bool) {
+        self.parallel = parallel;
+    }
+
+    /// Best-of-`reps` seconds of the BiCGSTAB + ILU(0) kernels on `a`: (row scaling and the u32 pattern,
+    /// ILU(0) factorisation, one preconditioner application, one matrix–vector product). For the
+    /// projection benchmark (examples/projection_bench.rs).
+    #[doc(hidden)]
+    pub fn kernel_timings(&mut self, a: &CsrMatrix, reps: usize) -> [f64; 4] {
+        let n = a.n_rows();
+        self.krylov.resize(n);
+        self.krylov.r.iter_mut().enumerate().for_each(|(i, r)| *r = (i as f64 * 0.37).sin());
+        let mut best = [f64::INFINITY; 4];
+        for _ in 0..reps {
+            let t = std::time::Instant::now();
+            self.scaling.fill(a, true).expect("non-zero rows");
+            self.cols.clear();
+            self.cols.extend(a.col_indices().iter().map(|&c| c as u32));
+            best[0] = best[0].min(t.elapsed().as_secs_f64());
+            let t = std::time::Instant::now();
+            self.factors.factor(a, &self.cols, &self.scaling.values, Preconditioner::Ilu0).expect("ilu(0)");
+            best[1] = best[1].min(t.elapsed().as_secs_f64());
+            let t = std::time::Instant::now();
+            self.factors.apply(Preconditioner::Ilu0, &self.krylov.r, &mut self.krylov.p_hat);
+            best[2] = best[2].min(t.elapsed().as_secs_f64());
+            let ops = Ops { a, cols: &self.cols, parallel: self.parallel };
+            let t = std::time::Instant::now();
+            ops.scaled_mul_vec(&self.scaling.values, &self.krylov.p_hat, &mut self.krylov.v);
+            best[3] = best[3].min(t.elapsed().as_secs_f64());
+        }
+        best
     }
 
     /// How many symbolic LU factorisations were computed so far (one per change of pattern).
@@ -346,6 +459,7 @@ impl LinearSolver {
         assert_eq!(a.n_cols(), n, "matrix is not square");
         assert_eq!(b.len(), n, "right-hand side has the wrong length");
         assert_eq!(x.len(), n, "initial guess has the wrong length");
+        assert!(n <= u32::MAX as usize, "more than u32::MAX unknowns");
         check_finite(a.values(), "matrix")?;
         check_finite(b, "right-hand side")?;
         check_finite(x, "initial guess")?;
@@ -363,15 +477,17 @@ impl LinearSolver {
         }
 
         self.scaling.fill(a, params.row_scaling)?;
+        self.cols.clear();
+        self.cols.extend(a.col_indices().iter().map(|&c| c as u32));
         let d = &self.scaling.d;
         let scaled_b_norm = norm_scaled(d, b);
         let tol = params.rtol * scaled_b_norm;
         let iterations = match params.kind {
             SolverKind::SparseLu => self.sparse_lu_solves(a, b, x, tol, params.max_iters)?,
             SolverKind::Bicgstab { preconditioner } => {
-                self.factors.factor(a, &self.scaling.values, preconditioner)?;
+                self.factors.factor(a, &self.cols, &self.scaling.values, preconditioner)?;
                 bicgstab(
-                    a,
+                    &Ops { a, cols: &self.cols, parallel: self.parallel },
                     &self.scaling,
                     &self.factors,
                     preconditioner,
@@ -388,7 +504,8 @@ impl LinearSolver {
             return Err(e);
         }
 
-        let (residual, scaled_residual) = scaled_residual(a, &self.scaling.d, b, x, &mut self.krylov.r);
+        let ops = Ops { a, cols: &self.cols, parallel: self.parallel };
+        let (residual, scaled_residual) = ops.scaled_residual(&self.scaling.d, b, x, &mut self.krylov);
         let rel_residual = residual / b_norm;
         let scaled_rel_residual = scaled_residual / scaled_b_norm;
         if scaled_residual <= tol {
@@ -412,8 +529,8 @@ impl LinearSolver {
         let max_solves = max_iters.min(LU_MAX_SOLVES);
         let mut solves = 0;
         loop {
-            let r = &mut self.krylov.r;
-            let (_, r_norm) = scaled_residual(a, &self.scaling.d, b, x, r);
+            let ops = Ops { a, cols: &self.cols, parallel: self.parallel };
+            let (_, r_norm) = ops.scaled_residual(&self.scaling.d, b, x, &mut self.krylov);
             if r_norm <= tol || solves >= max_solves {
                 return Ok(solves);
             }
@@ -524,6 +641,7 @@ impl Krylov {
             &mut self.s,
             &mut self.s_hat,
             &mut self.t,
+            &mut self.res,
         ] {
             v.resize(n, 0.0);
         }
@@ -532,7 +650,13 @@ impl Krylov {
 
 impl PreconditionerFactors {
     /// Builds M from the scaled values `da` (CSR order of `a`).
-    fn factor(&mut self, a: &CsrMatrix, da: &[f64], kind: Preconditioner) -> Result<(), SolveError> {
+    fn factor(
+        &mut self,
+        a: &CsrMatrix,
+        cols32: &[u32],
+        da: &[f64],
+        kind: Preconditioner,
+    ) -> Result<(), SolveError> {
         let n = a.n_rows();
         match kind {
             Preconditioner::None => Ok(()),
@@ -550,70 +674,105 @@ impl PreconditionerFactors {
                 }
                 Ok(())
             }
-            Preconditioner::Ilu0 => self.factor_ilu0(a, da),
+            Preconditioner::Ilu0 => self.factor_ilu0(a, cols32, da),
         }
     }
 
     /// ILU(0), IKJ order: for each row i and each k < i stored in it, l_ik = a_ik / u_kk, then
     /// a_ij ← a_ij − l_ik u_kj for the j > k stored in both rows i and k.
-    fn factor_ilu0(&mut self, a: &CsrMatrix, da: &[f64]) -> Result<(), SolveError> {
+    ///
+    /// `position_of_col` points every column c outside row i at one of 8 spare slots past the last entry
+    /// (nnz + c mod 8), so the update runs without a branch and consecutive misses rarely wait on each
+    /// other's store; the spare slots are never read.
+    fn factor_ilu0(&mut self, a: &CsrMatrix, cols32: &[u32], da: &[f64]) -> Result<(), SolveError> {
         let n = a.n_rows();
+        let nnz = a.nnz();
+        assert!(nnz + 8 <= u32::MAX as usize, "too many stored entries for u32 positions");
         let (offsets, cols) = (a.row_offsets(), a.col_indices());
         self.ilu_values.clear();
         self.ilu_values.extend_from_slice(da);
+        self.ilu_values.extend([0.0; 8]);
         self.diag_pos.resize(n, 0);
         for i in 0..n {
             self.diag_pos[i] = diagonal_position(a, i)
                 .ok_or(SolveError::Singular { index: i, what: "zero pivot (ilu(0) preconditioner)" })?;
         }
+        let spare = |c: u32| nnz as u32 + (c & 7);
         self.position_of_col.clear();
-        self.position_of_col.resize(n, usize::MAX);
+        self.position_of_col.extend((0..n as u32).map(spare));
         let lu = &mut self.ilu_values;
+        let pos = &mut self.position_of_col;
         for i in 0..n {
             let row = offsets[i]..offsets[i + 1];
             for k in row.clone() {
-                self.position_of_col[cols[k]] = k;
+                pos[cols32[k] as usize] = k as u32;
             }
             for k in offsets[i]..self.diag_pos[i] {
-                let c = cols[k];
+                let c = cols32[k] as usize;
                 let l_ic = lu[k] / lu[self.diag_pos[c]];
                 lu[k] = l_ic;
-                for m in self.diag_pos[c] + 1..offsets[c + 1] {
-                    let w = self.position_of_col[cols[m]];
-                    if w != usize::MAX {
-                        lu[w] -= l_ic * lu[m];
-                    }
+                let upper = self.diag_pos[c] + 1..offsets[c + 1];
+                for (&col, m) in cols32[upper.clone()].iter().zip(upper) {
+                    let w = pos[col as usize] as usize;
+                    lu[w] -= l_ic * lu[m];
                 }
             }
             for k in row {
-                self.position_of_col[cols[k]] = usize::MAX;
+                pos[cols32[k] as usize] = spare(cols32[k]);
             }
             let u_ii = lu[self.diag_pos[i]];
             if u_ii == 0.0 || !u_ii.is_finite() {
                 return Err(SolveError::Singular { index: i, what: "zero pivot (ilu(0) preconditioner)" });
             }
         }
+        // the sweeps' copies: L rows forward, U rows backward
+        let lu = &self.ilu_values;
+        for v in [&mut self.l_off, &mut self.u_off] {
+            v.clear();
+            v.push(0);
+        }
+        for v in [&mut self.l_cols, &mut self.u_cols] {
+            v.clear();
+        }
+        for v in [&mut self.l_vals, &mut self.u_vals] {
+            v.clear();
+        }
+        self.u_diag.resize(n, 0.0);
+        for i in 0..n {
+            let lower = offsets[i]..self.diag_pos[i];
+            self.l_cols.extend(cols[lower.clone()].iter().map(|&c| c as u32));
+            self.l_vals.extend_from_slice(&lu[lower]);
+            self.l_off.push(self.l_cols.len() as u32);
+        }
+        for i in (0..n).rev() {
+            let upper = self.diag_pos[i] + 1..offsets[i + 1];
+            self.u_cols.extend(cols[upper.clone()].iter().map(|&c| c as u32));
+            self.u_vals.extend_from_slice(&lu[upper]);
+            self.u_off.push(self.u_cols.len() as u32);
+            self.u_diag[i] = lu[self.diag_pos[i]];
+        }
         Ok(())
     }
 
     /// z = M⁻¹ y.
-    fn apply(&self, a: &CsrMatrix, kind: Preconditioner, y: &[f64], z: &mut [f64]) {
+    fn apply(&self, kind: Preconditioner, y: &[f64], z: &mut [f64]) {
         match kind {
             Preconditioner::None => z.copy_from_slice(y),
             Preconditioner::Jacobi => {
                 z.iter_mut().zip(y).zip(&self.inv_diag).for_each(|((z_i, y_i), d)| *z_i = d * y_i)
             }
             Preconditioner::Ilu0 => {
-                let (offsets, cols, lu) = (a.row_offsets(), a.col_indices(), &self.ilu_values);
                 // L w = y (unit diagonal), forward; then U z = w, backward, both in z.
-                for i in 0..z.len() {
-                    let lower = offsets[i]..self.diag_pos[i];
-                    z[i] = y[i] - lower.map(|k| lu[k] * z[cols[k]]).sum::<f64>();
+                let n = z.len();
+                for i in 0..n {
+                    let lower = self.l_off[i] as usize..self.l_off[i + 1] as usize;
+                    z[i] = y[i] - row_dot(&self.l_cols[lower.clone()], &self.l_vals[lower], z);
                 }
-                for i in (0..z.len()).rev() {
-                    let upper = self.diag_pos[i] + 1..offsets[i + 1];
-                    let sum: f64 = upper.map(|k| lu[k] * z[cols[k]]).sum();
-                    z[i] = (z[i] - sum) / lu[self.diag_pos[i]];
+                for q in 0..n {
+                    let i = n - 1 - q;
+                    let upper = self.u_off[q] as usize..self.u_off[q + 1] as usize;
+                    let sum = row_dot(&self.u_cols[upper.clone()], &self.u_vals[upper], z);
+                    z[i] = (z[i] - sum) / self.u_diag[i];
                 }
             }
         }
@@ -634,7 +793,7 @@ enum CycleEnd {
 /// iteration count.
 #[allow(clippy::too_many_arguments)]
 fn bicgstab(
-    a: &CsrMatrix,
+    ops: &Ops,
     scaling: &RowScaling,
     factors: &PreconditionerFactors,
     preconditioner: Preconditioner,
@@ -646,14 +805,14 @@ fn bicgstab(
 ) -> Result<u32, SolveError> {
     let mut iterations = 0;
     loop {
-        let (_, r_norm) = scaled_residual(a, &scaling.d, b, x, &mut k.r);
+        let (_, r_norm) = ops.scaled_residual(&scaling.d, b, x, k);
         // A non-finite residual ends the solve; `solve` then reports the non-finite solution.
         if r_norm <= tol || iterations >= max_iters || !r_norm.is_finite() {
             return Ok(iterations);
         }
         let cycle_start = iterations;
         match bicgstab_cycle(
-            a,
+            ops,
             scaling,
             factors,
             preconditioner,
@@ -679,7 +838,7 @@ fn bicgstab(
 /// s = r − α v, ŝ = M⁻¹s, t = DA ŝ, ω = (t, s)/(t, t), x ← x + α p̂ + ω ŝ, r = s − ω t.
 #[allow(clippy::too_many_arguments)]
 fn bicgstab_cycle(
-    a: &CsrMatrix,
+    ops: &Ops,
     scaling: &RowScaling,
     factors: &PreconditionerFactors,
     preconditioner: Preconditioner,
@@ -690,7 +849,7 @@ fn bicgstab_cycle(
     max_iters: u32,
     iterations: &mut u32,
 ) -> CycleEnd {
-    let da = |u: &[f64], w: &mut [f64]| scaled_mul_vec(a, &scaling.values, u, w);
+    let da = |u: &[f64], w: &mut [f64]| ops.scaled_mul_vec(&scaling.values, u, w);
     k.r_hat.copy_from_slice(&k.r);
     let r_hat_norm = r_norm;
     k.p.fill(0.0);
@@ -706,7 +865,7 @@ fn bicgstab_cycle(
         for ((p, r), v) in k.p.iter_mut().zip(&k.r).zip(&k.v) {
             *p = r + beta * (*p - omega * v);
         }
-        factors.apply(a, preconditioner, &k.p, &mut k.p_hat);
+        factors.apply(preconditioner, &k.p, &mut k.p_hat);
         da(&k.p_hat, &mut k.v);
         let r_hat_v = dot(&k.r_hat, &k.v);
         if r_hat_v.abs() <= BREAKDOWN_COSINE * r_hat_norm * norm(&k.v) {
@@ -721,7 +880,7 @@ fn bicgstab_cycle(
             axpy(alpha, &k.p_hat, x);
             return CycleEnd::Stopped;
         }
-        factors.apply(a, preconditioner, &k.s, &mut k.s_hat);
+        factors.apply(preconditioner, &k.s, &mut k.s_hat);
         da(&k.s_hat, &mut k.t);
         let t_s = dot(&k.t, &k.s);
         let t_t = dot(&k.t, &k.t);
@@ -743,27 +902,47 @@ fn bicgstab_cycle(
     CycleEnd::Stopped
 }
 
-/// r = D(b − A x); returns (‖b − A x‖₂, ‖r‖₂). Both solvers and the final check use this one formula,
-/// so "converged" means the same everywhere.
-fn scaled_residual(a: &CsrMatrix, d: &[f64], b: &[f64], x: &[f64], r: &mut [f64]) -> (f64, f64) {
-    let (mut unscaled, mut scaled) = (0.0, 0.0);
-    for i in 0..a.n_rows() {
-        let (cols, vals) = a.row(i);
-        let ax_i: f64 = cols.iter().zip(vals).map(|(&j, &a_ij)| a_ij * x[j]).sum();
-        let res = b[i] - ax_i;
-        r[i] = d[i] * res;
-        unscaled += res * res;
-        scaled += r[i] * r[i];
-    }
-    (unscaled.sqrt(), scaled.sqrt())
+/// The matrix with its u32 columns, for the matrix–vector products.
+struct Ops<'a> {
+    a: &'a CsrMatrix,
+    cols: &'a [u32],
+    parallel: bool,
 }
 
-/// w = (DA) u, with `da` the scaled values in the CSR order of `a`.
-fn scaled_mul_vec(a: &CsrMatrix, da: &[f64], u: &[f64], w: &mut [f64]) {
-    let (offsets, cols) = (a.row_offsets(), a.col_indices());
-    for (i, w_i) in w.iter_mut().enumerate() {
-        let row = offsets[i]..offsets[i + 1];
-        *w_i = cols[row.clone()].iter().zip(&da[row]).map(|(&j, &v)| v * u[j]).sum();
+impl Ops<'_> {
+    /// out_i = f(i, columns of row i, positions of row i) for every row, in parallel blocks if asked.
+    fn rows(&self, out: &mut [f64], f: impl Fn(usize, &[u32], std::ops::Range<usize>) -> f64 + Sync) {
+        let offsets = self.a.row_offsets();
+        let one = |i0: usize, block: &mut [f64]| {
+            for (k, o) in block.iter_mut().enumerate() {
+                let i = i0 + k;
+                let range = offsets[i]..offsets[i + 1];
+                *o = f(i, &self.cols[range.clone()], range);
+            }
+        };
+        if self.parallel && out.len() > PAR_ROWS {
+            out.par_chunks_mut(PAR_ROWS).enumerate().for_each(|(b, block)| one(b * PAR_ROWS, block));
+        } else {
+            one(0, out);
+        }
+    }
+
+    /// r = D(b − A x), the unscaled b − A x in `k.res`; returns (‖b − A x‖₂, ‖r‖₂). Both solvers and the
+    /// final check use this one formula, so "converged" means the same everywhere. Each (A x)_i is summed
+    /// in column order (not over lanes: this runs once or twice per solve), so a residual at the rounding
+    /// level is the one a plain row sum gives.
+    fn scaled_residual(&self, d: &[f64], b: &[f64], x: &[f64], k: &mut Krylov) -> (f64, f64) {
+        let values = self.a.values();
+        self.rows(&mut k.res, |i, cols, range| {
+            b[i] - cols.iter().zip(&values[range]).map(|(&j, &a_ij)| a_ij * x[j as usize]).sum::<f64>()
+        });
+        k.r.iter_mut().zip(d).zip(&k.res).for_each(|((r, d), res)| *r = d * res);
+        (norm(&k.res), norm(&k.r))
+    }
+
+    /// w = (DA) u, with `da` the scaled values in the CSR order of `a`.
+    fn scaled_mul_vec(&self, da: &[f64], u: &[f64], w: &mut [f64]) {
+        self.rows(w, |_, cols, range| row_dot(cols, &da[range], u));
     }
 }
 
@@ -813,17 +992,42 @@ fn check_finite(v: &[f64], what: &'static str) -> Result<(), SolveError> {
     }
 }
 
+/// Σ u_i w_i over 8 lanes (element i into lane i mod 8), combined pairwise.
 fn dot(u: &[f64], w: &[f64]) -> f64 {
-    u.iter().zip(w).map(|(a, b)| a * b).sum()
+    let mut acc = [0.0f64; 8];
+    let mut uc = u.chunks_exact(8);
+    let mut wc = w.chunks_exact(8);
+    for (a, b) in (&mut uc).zip(&mut wc) {
+        for l in 0..8 {
+            acc[l] += a[l] * b[l];
+        }
+    }
+    for (l, (a, b)) in uc.remainder().iter().zip(wc.remainder()).enumerate() {
+        acc[l] += a * b;
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
 }
 
 fn norm(u: &[f64]) -> f64 {
     dot(u, u).sqrt()
 }
 
-/// ‖D u‖₂.
+/// ‖D u‖₂, over the lanes of [`dot`] (so that it is `norm(u)` exactly when D = I).
 fn norm_scaled(d: &[f64], u: &[f64]) -> f64 {
-    d.iter().zip(u).map(|(d_i, u_i)| (d_i * u_i).powi(2)).sum::<f64>().sqrt()
+    let mut acc = [0.0f64; 8];
+    let mut dc = d.chunks_exact(8);
+    let mut uc = u.chunks_exact(8);
+    for (a, b) in (&mut dc).zip(&mut uc) {
+        for l in 0..8 {
+            let v = a[l] * b[l];
+            acc[l] += v * v;
+        }
+    }
+    for (l, (a, b)) in dc.remainder().iter().zip(uc.remainder()).enumerate() {
+        let v = a * b;
+        acc[l] += v * v;
+    }
+    (((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))).sqrt()
 }
 
 /// y ← y + α u.
@@ -1526,13 +1730,15 @@ mod tests {
         let numeric = ms(start);
         println!("sparse lu: symbolic + numeric {first:.1} ms, numeric alone {numeric:.1} ms");
         let start = Instant::now();
-        solver.factors.factor(a, &solver.scaling.values, Preconditioner::Ilu0).unwrap();
+        let cols: Vec<u32> = a.col_indices().iter().map(|&c| c as u32).collect();
+        solver.factors.factor(a, &cols, &solver.scaling.values, Preconditioner::Ilu0).unwrap();
         println!("ilu(0) factorisation: {:.1} ms", ms(start));
         solver.krylov.resize(n);
         let start = Instant::now();
+        let ops = Ops { a, cols: &cols, parallel: false };
         for _ in 0..10 {
-            solver.factors.apply(a, Preconditioner::Ilu0, &solver.krylov.r, &mut solver.krylov.p_hat);
-            scaled_mul_vec(a, &solver.scaling.values, &solver.krylov.p_hat, &mut solver.krylov.v);
+            solver.factors.apply(Preconditioner::Ilu0, &solver.krylov.r, &mut solver.krylov.p_hat);
+            ops.scaled_mul_vec(&solver.scaling.values, &solver.krylov.p_hat, &mut solver.krylov.v);
         }
         println!("ilu(0) apply + matrix-vector product: {:.2} ms", ms(start) / 10.0);
     }
