@@ -27,10 +27,10 @@ use crate::core::boundary::{
 use crate::core::free_surface::{detect_free_surface, FsCounts, FsHistory, FsInput, FsMode, FsParams};
 use crate::core::laplacian::{Cisph1Gradient, CorrectedOptions, Laplacian, Normaliser, SphOperator};
 use crate::core::linear_solver::{
-    CsrMatrix, LinearSolver, Preconditioner, SolveInfo, SolverKind, SolverParams,
+    canonical_row, CsrMatrix, LinearSolver, Preconditioner, SolveInfo, SolverKind, SolverParams,
 };
 use crate::core::operators::MaGradient;
-use crate::core::particles::Kind;
+use crate::core::particles::{Kind, Particles};
 use crate::core::system::{StepError, System};
 
 /// Form of the pressure equation (19) (§15 Q1).
@@ -347,6 +347,7 @@ pub struct Projection {
     fs_cur: Vec<bool>,
     fs_hist: FsHistory,
     col_of: Vec<u32>,
+    is_unknown: Vec<bool>,
     unknowns: Vec<u32>,
     chunks: Vec<RowChunk>,
     matrix: CsrMatrix,
@@ -380,6 +381,7 @@ impl Projection {
             fs_cur: Vec::new(),
             fs_hist: FsHistory::default(),
             col_of: Vec::new(),
+            is_unknown: Vec::new(),
             unknowns: Vec::new(),
             chunks: Vec::new(),
             matrix: CsrMatrix::new(0),
@@ -424,6 +426,11 @@ impl Projection {
     /// Statistics of the last pressure solve.
     pub fn last_solve(&self) -> PressureSolveStats {
         self.stats
+    }
+
+    /// The last pressure system: matrix, right-hand side, solution, and the particle of each unknown.
+    pub fn last_system(&self) -> (&CsrMatrix, &[f64], &[f64], &[u32]) {
+        (&self.matrix, &self.rhs, &self.x, &self.unknowns)
     }
 
     /// Kernel sum ρ_i = Σ_j m_j W_ij + m_i W(0) over all kinds at the current positions, into `out`.
@@ -570,14 +577,19 @@ impl Projection {
         // filament) is a surface particle whatever the tests say: its row would be empty or degenerate
         let min_nb = self.params.fs_min_neighbours;
         if min_nb > 0 {
-            let p = &sys.particles;
-            for i in 0..n {
-                if p.kind[i] == Kind::Fluid && !self.fs_cur[i] {
-                    let count = sys.nbrs.of(i).iter().filter(|&&j| p.kind[j as usize] != Kind::Dummy).count();
+            let (kind, nbrs) = (&sys.particles.kind, &sys.nbrs);
+            let one = |i: usize, fs: &mut bool| {
+                if kind[i] == Kind::Fluid && !*fs {
+                    let count = nbrs.of(i).iter().filter(|&&j| kind[j as usize] != Kind::Dummy).count();
                     if count < min_nb {
-                        self.fs_cur[i] = true;
+                        *fs = true;
                     }
                 }
+            };
+            if sys.threads > 1 {
+                self.fs_cur.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, fs)| one(i, fs));
+            } else {
+                self.fs_cur.iter_mut().enumerate().for_each(|(i, fs)| one(i, fs));
             }
         }
         sys.particles.free_surface.copy_from_slice(&self.fs_cur);
@@ -626,12 +638,18 @@ impl Projection {
         };
         // unknowns: inner fluid and wet wall particles; Ma's stencils see fluid and wet walls only, so a dry
         // wall particle (p = 0) never enters a wet wall's row
-        for i in 0..n {
-            self.ma_include[i] = match p.kind[i] {
+        {
+            let nbrs = &sys.nbrs;
+            let one = |i: usize| match p.kind[i] {
                 Kind::Fluid => true,
-                Kind::Wall => sys.nbrs.of(i).iter().any(|&j| p.kind[j as usize] == Kind::Fluid),
+                Kind::Wall => nbrs.of(i).iter().any(|&j| p.kind[j as usize] == Kind::Fluid),
                 Kind::Dummy => false,
             };
+            if sys.threads > 1 {
+                self.ma_include.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, o)| *o = one(i));
+            } else {
+                self.ma_include.iter_mut().enumerate().for_each(|(i, o)| *o = one(i));
+            }
         }
         let ma = MaGradient {
             pos: &p.pos,
@@ -649,34 +667,55 @@ impl Projection {
             }
         };
         {
-            let mut scratch = std::mem::take(&mut self.chunks[0].scratch);
+            // which particles carry an unknown, in parallel (a wall's test builds Ma's stencil), with each
+            // block's scratch row from the assembly chunks; then their columns in particle order
+            let (wall_surface, threshold) = (self.params.wall_surface, self.params.fs_rho_threshold);
+            let (nbrs, ma_include, rho_ratio) = (&sys.nbrs, &self.ma_include, &self.rho_ratio);
+            let unknown = |i: usize, scratch: &mut Vec<(u32, f64)>| match p.kind[i] {
+                Kind::Fluid => !fs[i],
+                Kind::Wall => {
+                    ma_include[i]
+                        && !match wall_surface {
+                            WallSurface::None => false,
+                            WallSurface::Density => rho_ratio[i] <= threshold,
+                            WallSurface::AboveFluid => !nbrs.of(i).iter().any(|&j| {
+                                let q = p.pos[j as usize];
+                                let xi = p.pos[i];
+                                p.kind[j as usize] == Kind::Fluid
+                                    && (q[0] - xi[0]) * up[0] + (q[1] - xi[1]) * up[1] > 0.0
+                            }),
+                        }
+                        && wall_is_wet(&ma, &p.kind, nbrs, i, p.normal[i], scratch)
+                }
+                Kind::Dummy => false,
+            };
+            let block = |c: usize, flags: &mut [bool], chunk: &mut RowChunk| {
+                for (k, f) in flags.iter_mut().enumerate() {
+                    *f = unknown(c * CHUNK_ROWS + k, &mut chunk.scratch);
+                }
+            };
+            debug_assert!(self.chunks.len() >= n.div_ceil(CHUNK_ROWS));
+            if sys.threads > 1 {
+                self.is_unknown
+                    .par_chunks_mut(CHUNK_ROWS)
+                    .zip(self.chunks.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(c, (flags, chunk))| block(c, flags, chunk));
+            } else {
+                self.is_unknown
+                    .chunks_mut(CHUNK_ROWS)
+                    .zip(self.chunks.iter_mut())
+                    .enumerate()
+                    .for_each(|(c, (flags, chunk))| block(c, flags, chunk));
+            }
             for i in 0..n {
-                let unknown = match p.kind[i] {
-                    Kind::Fluid => !fs[i],
-                    Kind::Wall => {
-                        self.ma_include[i]
-                            && !match self.params.wall_surface {
-                                WallSurface::None => false,
-                                WallSurface::Density => self.rho_ratio[i] <= self.params.fs_rho_threshold,
-                                WallSurface::AboveFluid => !sys.nbrs.of(i).iter().any(|&j| {
-                                    let q = p.pos[j as usize];
-                                    let xi = p.pos[i];
-                                    p.kind[j as usize] == Kind::Fluid
-                                        && (q[0] - xi[0]) * up[0] + (q[1] - xi[1]) * up[1] > 0.0
-                                }),
-                            }
-                            && wall_is_wet(&ma, &p.kind, &sys.nbrs, i, p.normal[i], &mut scratch)
-                    }
-                    Kind::Dummy => false,
-                };
-                if unknown {
+                if self.is_unknown[i] {
                     self.col_of[i] = self.unknowns.len() as u32;
                     self.unknowns.push(i as u32);
                 } else {
                     self.col_of[i] = u32::MAX;
                 }
             }
-            self.chunks[0].scratch = scratch;
         }
         let nu_k = self.unknowns.len();
         let n_chunks = nu_k.div_ceil(CHUNK_ROWS);
@@ -736,7 +775,10 @@ impl Projection {
                         chunk.entries.push((cj as usize, v));
                     }
                 }
-                chunk.lengths.push((chunk.entries.len() - before) as u32);
+                // sorted and merged here, in parallel, as `push_row` would
+                let len = canonical_row(&mut chunk.entries[before..]);
+                chunk.entries.truncate(before + len);
+                chunk.lengths.push(len as u32);
                 chunk.rhs.push(rhs);
             }
             Ok(())
@@ -756,12 +798,8 @@ impl Projection {
         self.matrix.clear(nu_k);
         self.rhs.clear();
         for ch in &self.chunks[..n_chunks] {
-            let mut k = 0;
-            for (&len, &b) in ch.lengths.iter().zip(&ch.rhs) {
-                self.matrix.push_row(ch.entries[k..k + len as usize].iter().copied());
-                k += len as usize;
-                self.rhs.push(b);
-            }
+            self.matrix.extend_canonical_rows(&ch.entries, &ch.lengths);
+            self.rhs.extend_from_slice(&ch.rhs);
         }
         self.x.clear();
         self.x.extend(self.unknowns.iter().map(|&i| p.p[i as usize]));
@@ -775,6 +813,7 @@ impl Projection {
             max_iters: self.params.max_iters,
             row_scaling: self.params.row_scaling,
         };
+        self.solver.set_parallel(sys.threads > 1);
         let solved = if nu_k > 0 {
             let first = self.solver.solve(&self.matrix, &self.rhs, &mut self.x, &sp);
             let result = match first {
@@ -859,34 +898,38 @@ impl Projection {
             }
         }
         let min_gap = 0.5 * sys.s;
-        let p = &mut sys.particles;
-        for i in 0..n {
-            if p.kind[i] != Kind::Fluid {
+        let threads = sys.threads;
+        let nbrs = &sys.nbrs;
+        let Particles { pos, vel, kind, normal, .. } = &mut sys.particles;
+        let (kind, normal) = (&*kind, &*normal);
+        let (pos_n, vel_n, u_star, grad) = (&self.pos_n, &self.vel_n, &self.u_star, &self.grad);
+        let wall_condition = self.params.velocity_wall_condition;
+        let one = |i: usize, x_i: &mut [f64; 2], u_i: &mut [f64; 2]| {
+            if kind[i] != Kind::Fluid {
                 // wall and dummy particles keep U and their position
-                p.pos[i] = self.pos_n[i];
-                continue;
+                *x_i = pos_n[i];
+                return;
             }
-            let u = [self.u_star[i][0] - dt * self.grad[i][0], self.u_star[i][1] - dt * self.grad[i][1]];
+            let mut u = [u_star[i][0] - dt * grad[i][0], u_star[i][1] - dt * grad[i][1]];
             let mut x = [
-                self.pos_n[i][0] + 0.5 * dt * (self.vel_n[i][0] + u[0]),
-                self.pos_n[i][1] + 0.5 * dt * (self.vel_n[i][1] + u[1]),
+                pos_n[i][0] + 0.5 * dt * (vel_n[i][0] + u[0]),
+                pos_n[i][1] + 0.5 * dt * (vel_n[i][1] + u[1]),
             ];
-            let mut u = u;
-            if self.params.velocity_wall_condition {
-                clamp_at_wall(
-                    i,
-                    &sys.nbrs,
-                    &p.kind,
-                    &p.normal,
-                    &self.vel_n,
-                    &self.pos_n,
-                    min_gap,
-                    &mut x,
-                    &mut u,
-                );
+            if wall_condition {
+                clamp_at_wall(i, nbrs, kind, normal, vel_n, pos_n, min_gap, &mut x, &mut u);
             }
-            p.pos[i] = x;
-            p.vel[i] = u;
+            *x_i = x;
+            *u_i = u;
+        };
+        debug_assert_eq!(pos.len(), n);
+        if threads > 1 {
+            pos.par_iter_mut()
+                .zip(vel.par_iter_mut())
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(i, (x, u))| one(i, x, u));
+        } else {
+            pos.iter_mut().zip(vel.iter_mut()).enumerate().for_each(|(i, (x, u))| one(i, x, u));
         }
     }
 }
@@ -912,6 +955,7 @@ impl Method for Projection {
         self.include = p.kind.iter().map(|&k| k != Kind::Dummy).collect();
         self.ma_include = vec![false; n];
         self.col_of = vec![u32::MAX; n];
+        self.is_unknown = vec![false; n];
         self.unknowns = Vec::with_capacity(n);
         self.chunks.clear();
         self.chunks.resize_with(n.div_ceil(CHUNK_ROWS).max(1), RowChunk::default);
