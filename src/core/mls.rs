@@ -10,6 +10,9 @@ use crate::core::neighbours::CellGrid;
 /// Smallest accepted Hadamard ratio det A / Π_k A_kk (∈ (0, 1]) before falling back to Shepard.
 pub const MIN_HADAMARD_RATIO: f64 = 1e-12;
 
+/// Supported candidates whose weight and basis one fit keeps for its second pass.
+const KEEP_MAX: usize = 64;
+
 /// Polynomial basis of the MLS fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MlsBasis {
@@ -187,7 +190,11 @@ impl Mls {
         let mut a = [[0.0; N]; N];
         let mut count = 0usize;
         let mut wsum = 0.0;
-        for j in candidates.clone() {
+        // the supported candidates' (index, particle, weight, basis) kept for the second pass while they fit here;
+        // past that the second pass recomputes them (same values)
+        let mut kept = [(0u32, 0u32, 0.0f64, [0.0f64; N]); KEEP_MAX];
+        let mut n_kept = 0usize;
+        for (idx, j) in candidates.clone().into_iter().enumerate() {
             if let Some((w, p)) = self.weighted_basis::<N>(x, pos[j as usize]) {
                 count += 1;
                 wsum += w;
@@ -197,13 +204,28 @@ impl Mls {
                         a[r][c] += wp * p[c];
                     }
                 }
+                if n_kept < KEEP_MAX {
+                    kept[n_kept] = (idx as u32, j, w, p);
+                    n_kept += 1;
+                }
             }
         }
         if count == 0 {
             return MlsFit::Empty;
         }
+        let all_kept = n_kept == count && count <= KEEP_MAX;
         if count > N {
             if let Some(coef) = cholesky_solve_e1(&a) {
+                if all_kept {
+                    for &(idx, j, w, p) in &kept[..n_kept] {
+                        let mut cp = 0.0;
+                        for r in 0..N {
+                            cp += coef[r] * p[r];
+                        }
+                        f(idx as usize, j, w * cp);
+                    }
+                    return MlsFit::Full;
+                }
                 for (idx, j) in candidates.into_iter().enumerate() {
                     if let Some((w, p)) = self.weighted_basis::<N>(x, pos[j as usize]) {
                         let mut cp = 0.0;
@@ -217,6 +239,12 @@ impl Mls {
             }
         }
         let inv = 1.0 / wsum;
+        if all_kept {
+            for &(idx, j, w, _) in &kept[..n_kept] {
+                f(idx as usize, j, w * inv);
+            }
+            return MlsFit::Shepard;
+        }
         for (idx, j) in candidates.into_iter().enumerate() {
             if let Some((w, _)) = self.weighted_basis::<N>(x, pos[j as usize]) {
                 f(idx, j, w * inv);

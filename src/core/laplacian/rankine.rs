@@ -12,6 +12,10 @@ use crate::core::neighbours::NeighbourList;
 /// Largest supported number of circle points.
 pub const MAX_N_THETA: usize = 64;
 
+/// Most candidates within r_w + R_I that a row keeps on the stack (about 30 at r_w = 2.5 s, R_I = s/2);
+/// a row with more fits over its whole neighbour list.
+const NEAR_MAX: usize = 128;
+
 /// Centre term p^h(x_I) of the circle-mean row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum CentreTerm {
@@ -132,14 +136,69 @@ impl<'a> RankineOperator<'a> {
         let start = out.len();
         out.extend(self.candidates(i).map(|j| (j, 0.0)));
         let r = self.radius(i);
+        // The MLS fits at the circle points and the centre only see candidates within r_w + R_I of x_I:
+        // the others (about a third of a list of radius 2h) are dropped once here instead of at each of
+        // the N_θ + 1 fits. A dropped candidate has zero weight at every point, so the fits, and the
+        // order of their sums, are those over the whole list.
+        let reach2 = (self.opts.mls.rw + r) * (self.opts.mls.rw + r) * (1.0 + 1e-9);
+        let xi = self.pos[i];
+        let mut near_idx = [0u32; NEAR_MAX];
+        let mut near_j = [0u32; NEAR_MAX];
+        let mut m = 0;
+        for (idx, j) in self.candidates(i).enumerate() {
+            let q = self.pos[j as usize];
+            if (q[0] - xi[0]).powi(2) + (q[1] - xi[1]).powi(2) <= reach2 {
+                if m == NEAR_MAX {
+                    // a crowded list: fit over all candidates
+                    m = usize::MAX;
+                    break;
+                }
+                near_idx[m] = idx as u32;
+                near_j[m] = j;
+                m += 1;
+            }
+        }
+        let normal_mean = if m == usize::MAX {
+            self.circle_fits(i, r, u, self.candidates(i), |k| k, start, out)
+        } else {
+            let (near_idx, near_j) = (&near_idx[..m], &near_j[..m]);
+            self.circle_fits(i, r, u, near_j.iter().copied(), |k| near_idx[k] as usize, start, out)
+        };
+        let mut w = start + 1;
+        for r in start + 1..out.len() {
+            if out[r].1 != 0.0 {
+                out[w] = out[r];
+                w += 1;
+            }
+        }
+        out.truncate(w);
+        (r, normal_mean)
+    }
+
+    /// The MLS fits of `circle_row` over `cands` (I first), whose k-th member is candidate `slot(k)` of
+    /// the row at `out[start..]`; returns the circle mean of u·e_k (0 without u).
+    #[allow(clippy::too_many_arguments)]
+    fn circle_fits<C>(
+        &self,
+        i: usize,
+        r: f64,
+        u: Option<&[[f64; 2]]>,
+        cands: C,
+        slot: impl Fn(usize) -> usize,
+        start: usize,
+        out: &mut [(u32, f64)],
+    ) -> f64
+    where
+        C: Iterator<Item = u32> + Clone,
+    {
         let xi = self.pos[i];
         let inv_n = 1.0 / self.opts.n_theta as f64;
         let mut normal_mean = 0.0;
         for e in &self.dirs[..self.opts.n_theta] {
             let x = [xi[0] + r * e[0], xi[1] + r * e[1]];
             let mut un = 0.0;
-            let fit = self.opts.mls.for_each_shape(x, self.pos, self.candidates(i), |idx, j, phi| {
-                out[start + idx].1 += inv_n * phi;
+            let fit = self.opts.mls.for_each_shape(x, self.pos, cands.clone(), |idx, j, phi| {
+                out[start + slot(idx)].1 += inv_n * phi;
                 if let Some(u) = u {
                     let uj = u[j as usize];
                     un += phi * (uj[0] * e[0] + uj[1] * e[1]);
@@ -156,8 +215,8 @@ impl<'a> RankineOperator<'a> {
         let centre_nodal = match self.opts.centre {
             CentreTerm::Nodal => true,
             CentreTerm::Mls => {
-                let fit = self.opts.mls.for_each_shape(xi, self.pos, self.candidates(i), |idx, _, phi| {
-                    out[start + idx].1 -= phi;
+                let fit = self.opts.mls.for_each_shape(xi, self.pos, cands, |idx, _, phi| {
+                    out[start + slot(idx)].1 -= phi;
                 });
                 fit == MlsFit::Empty
             }
@@ -165,15 +224,7 @@ impl<'a> RankineOperator<'a> {
         if centre_nodal {
             out[start].1 -= 1.0;
         }
-        let mut w = start + 1;
-        for r in start + 1..out.len() {
-            if out[r].1 != 0.0 {
-                out[w] = out[r];
-                w += 1;
-            }
-        }
-        out.truncate(w);
-        (r, normal_mean)
+        normal_mean
     }
 
     /// Append the row of the Laplacian estimator (4/R_I²) A_IJ at i (1/m², diagonal first).
