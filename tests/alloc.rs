@@ -1,8 +1,10 @@
-//! The time loop allocates nothing once warm (issue 2): a counting global allocator, in its own
-//! test binary so that it sees only this test.
+//! The time loop allocates nothing once warm (issue 2; the projection methods and ISPH_R, issues 5 and 6):
+//! a counting global allocator, in its own test binary so that it sees only these tests, which take one
+//! lock so that none counts another's allocations.
 
 use std::alloc::{GlobalAlloc, Layout, System as SysAlloc};
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::tank::WallOffset;
@@ -10,6 +12,8 @@ use isphr::cases::Case;
 use isphr::core::kernel::CubicSpline;
 use isphr::core::method::Method;
 use isphr::core::system::System;
+use isphr::methods::isph_r::{IsphR, IsphRParams};
+use isphr::methods::projection::{Projection, ProjectionParams};
 use isphr::methods::wcsph::{Wcsph, WcsphParams};
 
 struct Counting;
@@ -33,8 +37,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// Held by every test for its whole run: the counter is global.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
 #[test]
 fn wcsph_steps_allocate_nothing_once_warm() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let case = DamBreak {
         params: DamBreakParams { particles: 800, wall_offset: WallOffset::Lattice, ..Default::default() },
     };
@@ -57,4 +65,42 @@ fn wcsph_steps_allocate_nothing_once_warm() {
     }
     let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
     assert_eq!(allocations, 0, "{allocations} heap allocations in 100 warm steps");
+}
+
+/// Warm projection steps (BiCGSTAB + ILU(0), the default solver) of `method` on the closed-tank dam break
+/// allocate nothing. Serial, as the WCSPH test: the parallel loops only split the same work over rayon.
+fn projection_steps_allocate_nothing(method: &mut dyn Method, dt_tilde: f64, warm: usize, steps: usize) {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let case = DamBreak { params: DamBreakParams { particles: 800, top_wall: true, ..Default::default() } };
+    let setup = case.setup().unwrap();
+    let mut sys = setup.system(1);
+    method.prepare(&mut sys).unwrap();
+    let dt = dt_tilde * setup.physics.t_ref();
+    // warm-up: the system and the assembly buffers reach their working sizes (ISPH_R's matrix still grew
+    // once at step 28 of 60 with 20 warm steps: 40 are taken)
+    for _ in 0..warm {
+        method.step(&mut sys, dt).unwrap();
+    }
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for _ in 0..steps {
+        method.step(&mut sys, dt).unwrap();
+        sys.check(method.checks_density()).unwrap();
+    }
+    let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
+    assert_eq!(allocations, 0, "{} : {allocations} heap allocations in {steps} warm steps", method.name());
+}
+
+#[test]
+fn cisph2_steps_allocate_nothing_once_warm() {
+    let params = ProjectionParams { alpha: 0.0, ..Default::default() };
+    projection_steps_allocate_nothing(&mut Projection::cisph2(params), 0.002, 30, 60);
+}
+
+#[test]
+fn isph_r_steps_allocate_nothing_once_warm() {
+    let params = IsphRParams {
+        projection: ProjectionParams { alpha: 0.0, ..Default::default() },
+        ..Default::default()
+    };
+    projection_steps_allocate_nothing(&mut IsphR::new(params), 0.008, 40, 40);
 }
