@@ -205,7 +205,11 @@ pub fn zheng2012_test(params: &FsParams, input: &FsInput, i: usize) -> Option<Fs
     if input.kind[i] != Kind::Fluid {
         return None;
     }
-    let c = census(params, input, i);
+    test_of_census(params, input, i, &census(params, input, i))
+}
+
+/// [`zheng2012_test`] from the census of fluid particle `i`.
+fn test_of_census(params: &FsParams, input: &FsInput, i: usize, c: &Census) -> Option<FsTest> {
     if !c.candidate {
         return None;
     }
@@ -255,15 +259,12 @@ pub fn detect_free_surface(params: &FsParams, input: &FsInput, out: &mut [bool],
         }
         match params.mode {
             FsMode::Zheng2012 => {
-                // the census is recomputed inside the test; keep the candidate count from it too
-                let t = zheng2012_test(params, input, i);
-                if let Some(t) = t {
+                let cen = census(params, input, i);
+                if let Some(t) = test_of_census(params, input, i, &cen) {
                     c.by_test[t as usize] = 1;
-                    c.candidates = 1;
                     *o = true;
-                } else {
-                    c.candidates = census(params, input, i).candidate as usize;
                 }
+                c.candidates = cen.candidate as usize;
             }
             FsMode::DensityOnly => *o = input.rho_ratio[i] <= params.rho_threshold,
             FsMode::Static => *o = input.previous[i],
