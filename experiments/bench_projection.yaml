@@ -1,6 +1,7 @@
 # Benchmark (issue: projection methods): dam break B, M = 7200, 2000 steps of dt~ = 0.002 to t~ = 4, ISPH and
-# CISPH2 (the paper's Table 1: 1893 s and 2046 s). Run one job at a time on both cores:
-#   isphr-batch run experiments/bench_projection.yaml --shard 0/2 && isphr-batch run experiments/bench_projection.yaml --shard 1/2
+# CISPH2 (the paper's Table 1: 1893 s and 2046 s). `make bench` runs it at 2 threads, one job at a time:
+#   isphr-batch run experiments/bench_projection.yaml --jobs 2 --shard 0/2 (then --shard 1/2)
+# A run that stops on a physics failure still reports its steps and its time per step.
 name: bench_projection
 case:
   name: dam_break

@@ -1,0 +1,13 @@
+# Benchmark (issue 6): ISPH_R on dam break B (closed tank), M = 7200, 500 steps of dt~ = 0.008 to t~ = 4 (the
+# paper's Table 1: 1641 s). `make bench` runs it at 2 threads, one job at a time; see scripts/bench.sh.
+# alpha: 0 as in bench_projection.yaml. A run that stops on a physics failure still reports its steps and
+# its time per step.
+name: bench_isph_r
+case:
+  name: dam_break
+  params: {particles: 7200, top_wall: true}
+methods:
+  - {name: isph_r, params: {alpha: 0.0}}
+t_end: 4.0
+outputs:
+  interval: 0.008   # every step
