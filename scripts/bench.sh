@@ -30,7 +30,7 @@ if [ "$only" != wcsph ]; then
   done
 fi
 python3 - "$out" <<'PY' || "$bin" status "$out"/bench_wcsph-t1
-import json, glob, os, sys, platform
+import json, glob, os, re, sys, platform
 out = sys.argv[1]
 # the paper's Table 1 (s), dam break B at M = 7200 to t~ = 4
 paper = {"wcsph": 4086.0, "isph": 1893.0, "cisph2": 2046.0, "isph_r": 1641.0}
@@ -45,7 +45,12 @@ for f in sorted(glob.glob(os.path.join(out, "*-t*", "jobs", "*", "job.json"))):
             ratio = "%.1f" % (paper[r["method"]] / r["wall_s"])
         else:
             ratio = "(%.1f)" % (paper[r["method"]] / (r["wall_s"] / steps * r["n_steps"]))
-    status = r["status"] if r["status"] == "ok" else "failed: " + r["reason"][:90].replace("|", "/")
+    status = r["status"]
+    if status != "ok":
+        # "diverged: fluid particle left the tank at particle 61 (x = …) at step 16, t~ = 0.0320" → short form
+        why = re.sub(r"\s*\(.*?\)", "", r["reason"]).split(" at step")[0]
+        when = re.search(r"t~ = ([0-9.]+)", r["reason"])
+        status = "failed" + (" at t~ = " + when.group(1) if when else "") + ": " + why.replace("|", "/")[:80]
     rows.append((exp, r["method"], r["threads"], r["fluid_particles"], r["total_particles"],
                  "%d/%d" % (r["steps"], r["n_steps"]), r["wall_s"], 1e3 * r["wall_s"] / steps, r["mipps"],
                  r["neighbour_pairs_per_s_millions"], r["t_neighbours"], r["t_assembly"], r["t_solve"],
