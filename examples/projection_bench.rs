@@ -30,18 +30,21 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     let pp = ProjectionParams { alpha: 0.0, ..Default::default() };
     let mut proj = if method == "isph" { Projection::isph(pp) } else { Projection::cisph2(pp) };
     let mut isphr = IsphR::new(IsphRParams { projection: pp, ..Default::default() });
-    let (meth, dt_tilde): (&mut dyn Method, f64) =
-        if method == "isph_r" { (&mut isphr, 0.008) } else { (&mut proj, 0.002) };
+    let is_r = method == "isph_r";
+    let dt_tilde = if is_r { 0.008 } else { 0.002 };
     let dt = dt_tilde * setup.physics.t_ref();
-    meth.prepare(&mut sys).unwrap();
+    if is_r { isphr.prepare(&mut sys) } else { proj.prepare(&mut sys) }.unwrap();
     let (mut tn, mut ta, mut ts, mut it) = (0.0, 0.0, 0.0, 0u64);
     let t0 = Instant::now();
     let mut done = 0;
     let mut p_prev = sys.particles.p.clone();
+    // how often the pressure system keeps the last step's sparsity pattern (then a symbolic factorisation
+    // or an ILU structure could carry over)
+    let (mut last_pattern, mut same_pattern) = ((Vec::new(), Vec::new()), 0u64);
     for k in 1..=steps {
         sys.step = k;
         p_prev.copy_from_slice(&sys.particles.p);
-        match meth.step(&mut sys, dt) {
+        match if is_r { isphr.step(&mut sys, dt) } else { proj.step(&mut sys, dt) } {
             Ok(info) => {
                 tn += info.t_neighbours;
                 ta += info.t_assembly;
@@ -55,8 +58,14 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
         }
         sys.t = k as f64 * dt;
         done = k;
+        let a = if is_r { isphr.projection().unwrap() } else { &proj }.last_system().0;
+        if last_pattern.0 == a.row_offsets() && last_pattern.1 == a.col_indices() {
+            same_pattern += 1;
+        }
+        last_pattern = (a.row_offsets().to_vec(), a.col_indices().to_vec());
     }
     let wall = t0.elapsed().as_secs_f64();
+    println!("pattern unchanged from the step before in {same_pattern} of {done} steps");
     let digest = sys.particles.pos.iter().chain(&sys.particles.vel).fold(0u64, |h, v| {
         (h ^ v[0].to_bits()).rotate_left(7).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ v[1].to_bits()
     });
