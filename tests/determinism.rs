@@ -1,12 +1,15 @@
 //! WCSPH gives the same numbers run after run and for any thread count (issue 2): its pair
 //! loop sweeps fixed blocks of particles, each with its own accumulators, reduced in a fixed
-//! order. The builds of the pair loop (portable, AVX2, AVX-512) differ only by rounding.
+//! order. The builds of the pair loop (portable, AVX2, AVX-512) differ only by rounding. The
+//! projection methods and ISPH_R too (issues 5, 6): per-particle loops and fixed-order sums.
 
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::tank::WallOffset;
 use isphr::cases::Case;
 use isphr::core::method::Method;
 use isphr::core::particles::Particles;
+use isphr::methods::isph_r::{IsphR, IsphRParams};
+use isphr::methods::projection::{Projection, ProjectionParams};
 use isphr::methods::wcsph::{Simd, Wcsph, WcsphParams};
 
 /// The dam break at M = 800 after `steps` WCSPH steps on `threads` threads with build `simd`.
@@ -72,5 +75,47 @@ fn pair_loop_builds_agree_to_rounding() {
         eprintln!("{simd:?} against portable after 300 steps: largest position difference {:.2e} s", dx / s);
         // measured 9e-15 s here: rounding, which a real difference of the terms would exceed by far
         assert!(dx < 1e-9 * s, "{simd:?}: positions differ by {dx} m");
+    }
+}
+
+/// The closed-tank dam break at M = 800 after `steps` steps of a projection method (`cisph2` or `isph_r`,
+/// α = 0, BiCGSTAB + ILU(0)) on `threads` threads.
+fn run_projection(method: &str, threads: usize, steps: u64) -> Particles {
+    let case = DamBreak { params: DamBreakParams { particles: 800, top_wall: true, ..Default::default() } };
+    let setup = case.setup().unwrap();
+    let pp = ProjectionParams { alpha: 0.0, ..Default::default() };
+    let (mut method, dt_tilde): (Box<dyn Method>, f64) = match method {
+        "isph_r" => (Box::new(IsphR::new(IsphRParams { projection: pp, ..Default::default() })), 0.008),
+        _ => (Box::new(Projection::cisph2(pp)), 0.002),
+    };
+    let dt = dt_tilde * setup.physics.t_ref();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut sys = setup.system(threads);
+        method.prepare(&mut sys).unwrap();
+        for k in 1..=steps {
+            sys.step = k;
+            method.step(&mut sys, dt).unwrap();
+            sys.t = k as f64 * dt;
+            sys.check(method.checks_density()).unwrap();
+        }
+        sys.particles
+    })
+}
+
+#[test]
+fn projection_methods_give_the_same_bits_on_one_and_two_threads() {
+    // parallel flags, rows (sorted and merged per block), correction and matrix–vector products in fixed
+    // blocks: the system, its solve and the step are the same whatever the split
+    for (method, steps) in [("cisph2", 60), ("isph_r", 30)] {
+        let (a, b, c) = (
+            run_projection(method, 1, steps),
+            run_projection(method, 2, steps),
+            run_projection(method, 2, steps),
+        );
+        assert!(bits(&a) == bits(&b), "{method}: 1 and 2 threads differ");
+        assert!(bits(&b) == bits(&c), "{method}: two runs on 2 threads differ");
+        let moved = a.vel.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max);
+        assert!(moved > 0.2, "{method}: largest speed {moved} m/s");
     }
 }
