@@ -6,6 +6,8 @@
 //! the circle mean of the normal component of a vector field interpolated with the same shape functions,
 //! ⟨u^h·e_k⟩, from which ISPH_R forms its velocity term (R_I/2)⟨u*·n⟩ (§6.2).
 
+use std::sync::OnceLock;
+
 use crate::core::mls::{Mls, MlsFit};
 use crate::core::neighbours::NeighbourList;
 
@@ -52,8 +54,28 @@ pub struct RankineOperator<'a> {
     pub include: &'a [bool],
     /// Settings.
     pub opts: RankineOptions,
-    /// Unit directions e_k of the circle points.
-    dirs: [[f64; 2]; MAX_N_THETA],
+    /// Unit directions e_k of the circle points (N_θ of them).
+    dirs: &'static [[f64; 2]],
+}
+
+/// The N_θ unit directions e_k = (cos θ_k, sin θ_k), θ_k = 2πk/N_θ, from a table computed once for every
+/// N_θ ≤ MAX_N_THETA (an operator is made per row, and 2N_θ trigonometric calls per row showed in the
+/// profile).
+fn circle_directions(n_theta: usize) -> &'static [[f64; 2]] {
+    static TABLE: OnceLock<Vec<Vec<[f64; 2]>>> = OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        (0..=MAX_N_THETA)
+            .map(|n| {
+                (0..n)
+                    .map(|k| {
+                        let theta = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                        [theta.cos(), theta.sin()]
+                    })
+                    .collect()
+            })
+            .collect()
+    });
+    &table[n_theta]
 }
 
 impl<'a> RankineOperator<'a> {
@@ -72,12 +94,7 @@ impl<'a> RankineOperator<'a> {
             "neighbour list radius {list_radius} < r_w + c_R s: circle-point MLS would miss candidates"
         );
         assert!(pos.len() == include.len() && nbrs.len() == pos.len());
-        let mut dirs = [[0.0; 2]; MAX_N_THETA];
-        for (k, d) in dirs.iter_mut().take(opts.n_theta).enumerate() {
-            let theta = 2.0 * std::f64::consts::PI * k as f64 / opts.n_theta as f64;
-            *d = [theta.cos(), theta.sin()];
-        }
-        Self { pos, nbrs, include, opts, dirs }
+        Self { pos, nbrs, include, opts, dirs: circle_directions(opts.n_theta) }
     }
 
     /// R_I = c_R · min(d_min, s) (m), d_min over included neighbours at positive distance (s if none).
