@@ -4,7 +4,7 @@ JOBS ?=
 CARGO ?= cargo
 JOBS_FLAG = $(if $(JOBS),--jobs $(JOBS),)
 
-.PHONY: build sweep plot plan status slurm test validate bench fmt clean-results
+.PHONY: build sweep plot plan status slurm test validate bench table1 fmt clean-results
 
 build:
 	$(CARGO) build --release
@@ -34,6 +34,12 @@ test:
 ## make validate: the long validations that are #[ignore]d in `make test`
 validate:
 	$(CARGO) test --release -- --ignored
+
+## make table1: the paper's Table 1 (dam break B, M = 7200, to t~ = 4), one job at a time on every core
+table1: build
+	for i in 0 1 2 3; do ./target/release/isphr-batch run experiments/table1.yaml --shard $$i/4 || true; done
+	./target/release/isphr-batch merge results/table1
+	./target/release/isphr-batch plot results/table1
 
 ## make bench: speed benchmarks through the runner (wall time, steps, MIPPS, phase split)
 bench: build

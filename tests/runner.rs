@@ -507,3 +507,57 @@ fn sloshing_results_carry_the_analytic_column_and_the_headline_table() {
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("| method |"));
 }
+
+/// The `cpu_table` (Table 1): one row per job, failed ones included with their steps done and the
+/// wall time projected to all steps; ratios to the `relative_to` job at the same M and between the
+/// reference values, all from the stored job records.
+#[test]
+fn cpu_table_lists_every_job_with_its_ratios() {
+    let dir = scratch("cputable");
+    let text = "name: t1
+case: {name: dam_break, params: {particles: 200}}
+methods: [{name: wcsph, axes: {dt: [0.0003, 0.02]}}, isph]
+axes: {dt: [0.002]}
+t_end: 0.2
+figures:
+  - {kind: cpu_table, relative_to: isph, reference: {wcsph: 300, isph: 100}, reference_label: paper, name: t1}
+";
+    let file = dir.join("t1.yaml");
+    fs::write(&file, text).unwrap();
+    let out = dir.join("res");
+    let o = Command::new(bin()).arg(&file).arg("--out").arg(&out).arg("--quiet").output().unwrap();
+    // the dt~ = 0.02 WCSPH job diverges (see `a_failing_job_is_recorded_and_the_sweep_goes_on`)
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let records = figures::records_from_summary(&out).unwrap();
+    let csv = fs::read_to_string(out.join("figures/t1.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3, "{csv}");
+    let isph = records.iter().find(|r| r.method == "isph").unwrap();
+    let base = isph.wall_s / isph.steps as f64 * isph.n_steps as f64;
+    let mut failed = 0;
+    for (row, r) in rows.iter().zip({
+        let mut rs: Vec<_> = records.iter().collect();
+        rs.sort_by_key(|r| r.index);
+        rs
+    }) {
+        assert_eq!((row[0], row[4]), (r.method.as_str(), r.status.as_str()));
+        assert_eq!(row[5].parse::<u64>().unwrap(), r.steps);
+        assert_eq!(row[6].parse::<u64>().unwrap(), r.n_steps);
+        let projected = r.wall_s / r.steps as f64 * r.n_steps as f64;
+        let (p, ratio): (f64, f64) = (row[10].parse().unwrap(), row[11].parse().unwrap());
+        assert!((p / projected - 1.0).abs() < 1e-12);
+        assert!((ratio / (projected / base) - 1.0).abs() < 1e-12);
+        let reference_ratio: f64 = row[13].parse().unwrap();
+        assert_eq!(reference_ratio, if r.method == "wcsph" { 3.0 } else { 1.0 });
+        if r.status != "ok" {
+            failed += 1;
+            assert!(r.steps < r.n_steps, "a failed job stopped early");
+        }
+    }
+    assert_eq!(failed, 1);
+    let md = fs::read_to_string(out.join("figures/t1.md")).unwrap();
+    assert!(md.contains("ratio to isph") && md.contains("reference: paper"), "{md}");
+    // relative_to must name a method of the experiment
+    let err = parse_err(&text.replace("relative_to: isph", "relative_to: isph_r"));
+    assert!(err.contains("figures[0].relative_to") && err.contains("isph_r"), "{err}");
+}

@@ -822,6 +822,11 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                 let default = format!("{}_{metric}", if *x == CrossingAxis::Cpu { "cpu_at" } else { "s_at" });
                 (table_figure(table, rows), name.clone().unwrap_or(default))
             }
+            FigureSpec::CpuTable { relative_to, reference, reference_label, filter, name } => {
+                let all: Vec<&JobRecord> = records.iter().collect();
+                let (table, rows) = cpu_table(&all, relative_to, reference, reference_label, filter);
+                (table_figure(table, rows), name.clone().unwrap_or_else(|| "cpu_table".into()))
+            }
             FigureSpec::Snapshot { time, filter, name } => {
                 let mut panels = Vec::new();
                 let mut sel: Vec<&&JobRecord> = ok.iter().filter(|r| matches(r, filter)).collect();
@@ -881,6 +886,102 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
 /// A table's text as a figure: (markdown, csv) and its row count.
 fn table_figure(table: (String, String), rows: usize) -> Figure {
     Figure::Table { markdown: table.0, csv: table.1, rows }
+}
+
+/// The `cpu_table`: one row per job (failed ones too, their wall time also projected to the planned
+/// steps at the measured seconds per step), in experiment order, with the ratio of wall times to
+/// the first `relative_to` job of the same case and particle count (their wall layouts may differ),
+/// and the reference seconds beside.
+/// Returns ((markdown, csv), rows).
+fn cpu_table(
+    records: &[&JobRecord],
+    relative_to: &Option<String>,
+    reference: &std::collections::BTreeMap<String, f64>,
+    reference_label: &Option<String>,
+    filter: &Mapping,
+) -> ((String, String), usize) {
+    let mut sel: Vec<&&JobRecord> = records.iter().filter(|r| matches(r, filter)).collect();
+    sel.sort_by_key(|r| r.index);
+    let per_step = |r: &JobRecord| if r.steps > 0 { r.wall_s / r.steps as f64 } else { f64::NAN };
+    let projected = |r: &JobRecord| per_step(r) * r.n_steps as f64;
+    let rel = relative_to.as_deref().unwrap_or("");
+    let base = |r: &JobRecord| {
+        sel.iter()
+            .find(|b| b.method == rel && b.case == r.case && b.fluid_particles == r.fluid_particles)
+            .map(|b| projected(b))
+    };
+    let ref_base = reference.get(rel).copied();
+    let f = |v: Option<f64>, d: usize| match v {
+        Some(v) if v.is_finite() => format!("{v:.d$}"),
+        _ => "–".to_string(),
+    };
+    let mut md = String::from("Cost per job: wall seconds of the time loop (CPU seconds of its threads)");
+    if !rel.is_empty() {
+        md.push_str(&format!(
+            "; ratio = wall time projected to the planned steps over that of `{rel}` at the same M"
+        ));
+    }
+    if let Some(l) = reference_label {
+        md.push_str(&format!("; reference: {l}"));
+    }
+    md.push_str(".\n\n");
+    md.push_str(&format!(
+        "| method | M | dt~ | threads | status | steps | wall (s) | CPU (s) | ms/step | wall for all steps (s) | ratio to {0} | reference (s) | reference ratio to {0} |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        if rel.is_empty() { "–" } else { rel }
+    ));
+    let mut csv = String::from(
+        "method,particles,dt_tilde,threads,status,steps,n_steps,wall_s,cpu_s,ms_per_step,projected_wall_s,ratio,reference_s,reference_ratio\n",
+    );
+    for r in &sel {
+        let ratio = base(r).map(|b| projected(r) / b);
+        let rs = reference.get(&r.method).copied();
+        let rr = match (rs, ref_base) {
+            (Some(a), Some(b)) => Some(a / b),
+            _ => None,
+        };
+        let status = if r.status == "ok" {
+            "ok".to_string()
+        } else {
+            // the reason's first clause: what, where and when are in the job's record
+            let short: String = r.reason.chars().take(60).collect();
+            format!("{} ({short}{})", r.status, if r.reason.chars().count() > 60 { "…" } else { "" })
+        };
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {}/{} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.method,
+            r.fluid_particles,
+            r.dt_tilde,
+            r.threads,
+            status.replace('|', "/"),
+            r.steps,
+            r.n_steps,
+            f(Some(r.wall_s), 1),
+            f(Some(r.cpu_s), 1),
+            f(Some(per_step(r) * 1e3), 2),
+            f(Some(projected(r)), 1),
+            f(ratio, 2),
+            f(rs, 0),
+            f(rr, 2),
+        ));
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            r.method,
+            r.fluid_particles,
+            r.dt_tilde,
+            r.threads,
+            r.status,
+            r.steps,
+            r.n_steps,
+            r.wall_s,
+            r.cpu_s,
+            per_step(r) * 1e3,
+            projected(r),
+            ratio.map_or(String::new(), |v| v.to_string()),
+            rs.map_or(String::new(), |v| v.to_string()),
+            rr.map_or(String::new(), |v| v.to_string()),
+        ));
+    }
+    ((md, csv), sel.len())
 }
 
 /// The `level_crossing` table: per method, jobs grouped by particle count (metric and x averaged

@@ -150,6 +150,26 @@ pub enum FigureSpec {
         #[serde(default)]
         name: Option<String>,
     },
+    /// Cost per job (a table, failed jobs included): steps, wall and CPU seconds, seconds per
+    /// step and the wall time projected to the planned steps, with the ratio to the job of
+    /// `relative_to` at the same particle count and reference seconds beside (e.g. the paper's).
+    CpuTable {
+        /// Method whose wall time the ratios divide by.
+        #[serde(default)]
+        relative_to: Option<String>,
+        /// Reference seconds per method, printed beside with their own ratios.
+        #[serde(default)]
+        reference: BTreeMap<String, f64>,
+        /// Where the reference values come from (table caption).
+        #[serde(default)]
+        reference_label: Option<String>,
+        /// Keep only jobs with these parameter values.
+        #[serde(default)]
+        filter: Mapping,
+        /// File stem.
+        #[serde(default)]
+        name: Option<String>,
+    },
     /// Particles at the snapshot nearest `time` (t~), coloured by pressure, one panel per job.
     Snapshot {
         /// t~ of the snapshot.
@@ -894,8 +914,17 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             | FigureSpec::MetricVsParameter { filter, .. }
             | FigureSpec::Histogram { filter, .. }
             | FigureSpec::LevelCrossing { filter, .. }
+            | FigureSpec::CpuTable { filter, .. }
             | FigureSpec::Snapshot { filter, .. } => filter,
         };
+        if let FigureSpec::CpuTable { relative_to: Some(m), .. } = f {
+            if !jobs.iter().any(|j| &j.method == m) {
+                return Err(cx.err(
+                    &format!("figures[{k}].relative_to"),
+                    format!("no job of method `{m}` in this experiment"),
+                ));
+            }
+        }
         for key in filter.keys() {
             let key = key.as_str().unwrap_or("");
             let known = key == "method"
