@@ -84,7 +84,11 @@ fn hydrostatic_single_solve() {
 /// within 2 % of the discrete hydrostatic value ρg(d − s/2) (the surface row, at d − s/2, carries p = 0;
 /// against ρgd the value is 1 − s/(2d) = 0.975 at M = 800 by construction, reported beside).
 fn still_tank_run(name: &str, params: ProjectionParams) -> bool {
-    let case = still_tank(800);
+    still_tank_run_on(still_tank(800), name, params)
+}
+
+/// [`still_tank_run`] on a given tank.
+fn still_tank_run_on(case: StillWater, name: &str, params: ProjectionParams) -> bool {
     let setup = case.setup().unwrap();
     let t_end = 2.0 / setup.physics.t_ref();
     let s = setup.s;
@@ -188,6 +192,145 @@ fn dam_break_front_per_method() {
         eprintln!(
             "dam break {name} M = 800: front error {err:.4}, {} steps, error {:?}, wall {:.2} s (solve {:.2} s)",
             out.steps, out.error, out.totals.wall, out.totals.solve
+        );
+        assert!(out.error.is_none(), "{name}: {:?}", out.error);
+        if want.is_finite() {
+            assert!((err - want).abs() < 0.01, "{name}: front error {err}, measured before {want}");
+        }
+    }
+}
+
+/// `density_correction: position` splits the solution of (19) into the part the divergence and wall terms
+/// drive and the part the α source drives (a second solve with the same matrix). On a disturbed still tank
+/// (every fluid particle moved by up to 0.1 s, so ρ* differs from its t = 0 value): the stored velocity
+/// after one step equals that of the α = 0 step (the α part moves the particles only), the positions differ
+/// from the α = 0 step by Δt²∇p_α/(2ρ0), and the total pressure equals that of the one-equation reading
+/// (`velocity`). All three are exact up to the solve's round-off (sparse LU). The wall clamp is off, so
+/// that the positions alone decide nothing.
+#[test]
+fn density_correction_position_splits_the_alpha_part() {
+    use isphr::core::particles::Kind;
+    let case = still_tank(288);
+    let setup = case.setup().unwrap();
+    let dt = 0.002 * setup.physics.t_ref();
+    let s = setup.s;
+    let run = |yaml: &str| {
+        let mut sys = setup.system(2);
+        let params: ProjectionParams = serde_yaml::from_str(yaml).unwrap();
+        let mut m = Projection::cisph2(params);
+        m.prepare(&mut sys).unwrap();
+        // a deterministic disturbance, after `prepare` took the t = 0 summation densities
+        for i in 0..sys.particles.len() {
+            if sys.particles.kind[i] == Kind::Fluid {
+                let a = (i as f64 * 0.618_034).fract() - 0.5;
+                let b = (i as f64 * 0.414_214).fract() - 0.5;
+                sys.particles.pos[i][0] += 0.2 * s * a;
+                sys.particles.pos[i][1] += 0.2 * s * b;
+            }
+        }
+        m.step(&mut sys, dt).unwrap();
+        sys
+    };
+    let base =
+        "solver: sparse_lu, wall_surface: none, velocity_wall_condition: false, alpha_ref: initial_sum";
+    let zero = run(&format!("{{alpha: 0.0, {base}}}"));
+    let split = run(&format!("{{alpha: 0.1, density_correction: position, {base}}}"));
+    let joint = run(&format!("{{alpha: 0.1, density_correction: velocity, {base}}}"));
+    let fluid: Vec<usize> =
+        (0..zero.particles.len()).filter(|&i| zero.particles.kind[i] == Kind::Fluid).collect();
+    let max_over = |f: &dyn Fn(usize) -> f64| fluid.iter().map(|&i| f(i)).fold(0.0, f64::max);
+    let (pz, ps, pj) = (&zero.particles, &split.particles, &joint.particles);
+    let du_split = max_over(&|i| (ps.vel[i][0] - pz.vel[i][0]).hypot(ps.vel[i][1] - pz.vel[i][1]));
+    let du_joint = max_over(&|i| (pj.vel[i][0] - pz.vel[i][0]).hypot(pj.vel[i][1] - pz.vel[i][1]));
+    let u_scale = max_over(&|i| pz.vel[i][0].hypot(pz.vel[i][1]));
+    let dx_split = max_over(&|i| (ps.pos[i][0] - pz.pos[i][0]).hypot(ps.pos[i][1] - pz.pos[i][1]));
+    // r^{n+1} of the one-equation reading is r^n + Δt(u^n + u^{n+1})/2 with the same total pressure, so it
+    // equals the split's r^{n+1}
+    let dx_joint_split = max_over(&|i| (pj.pos[i][0] - ps.pos[i][0]).hypot(pj.pos[i][1] - ps.pos[i][1]));
+    let p_scale = max_over(&|i| pj.p[i].abs());
+    let dp = max_over(&|i| (pj.p[i] - ps.p[i]).abs());
+    eprintln!(
+        "split: |Δu| vs α = 0 {du_split:.3e} (one equation: {du_joint:.3e}; |u| up to {u_scale:.3e} m/s), \
+         |Δr| vs α = 0 {:.3e} s, |Δr| vs one equation {dx_joint_split:.3e} m, |Δp| {dp:.3e} of {p_scale:.3e} Pa",
+        dx_split / s
+    );
+    assert!(du_joint > 1e-3 * u_scale, "the disturbance gives the α term something to do");
+    assert!(du_split < 1e-9 * du_joint.max(u_scale), "stored velocity is the α = 0 one");
+    assert!(dx_split > 1e-6 * s, "the α part moves the particles");
+    assert!(dx_joint_split < 1e-12, "same r^{{n+1}} as the one-equation reading");
+    assert!(dp < 1e-9 * p_scale, "same total pressure");
+}
+
+/// The paper's α = 0.1 on the still tank for 0.5 s (1108 steps), each particle's t = 0 summation density as
+/// the reference (`alpha_ref: initial_sum`); CISPH2 with Ma's gradient, every wet wall on a Neumann row,
+/// sparse LU, walls on the fluid's lattice (`wall_offset: lattice`, so the kernel sums next to the walls are
+/// those of the interior). The one-equation reading (`velocity`) grows exponentially (at a rate ∝ √α, the
+/// position mode of the α = 0 scheme coupled to the velocity); with `density_correction: position` the
+/// largest speed stays at the level the α term's first steps set (measured 3.6e-8 m/s at M = 800). Not
+/// held to 2 s: from about step 1500 a mode at the second row below the surface next to the side walls grows
+/// at the α = 0 scheme's own rate (×10 per 369 steps, measured with α = 0 too, where it starts from
+/// round-off and reaches only 1.2e-5 m/s by 2 s), docs/experiments.md.
+#[test]
+fn still_tank_alpha_position_split_removes_the_alpha_growth() {
+    use isphr::core::particles::Kind;
+    let speed = |correction: &str| {
+        let params: ProjectionParams = serde_yaml::from_str(&format!(
+            "{{alpha: 0.1, alpha_ref: initial_sum, density_correction: {correction}, \
+             pressure_gradient: ma2007, wall_surface: none, solver: sparse_lu}}"
+        ))
+        .unwrap();
+        let mut case = still_tank(288);
+        case.params.wall_offset = WallOffset::Lattice;
+        let setup = case.setup().unwrap();
+        let mut m = make("cisph2", params);
+        let t_end = 0.5 / setup.physics.t_ref();
+        let (sys, out) = run_case(&setup, &mut m, 0.002, t_end, 50, 2);
+        let p = &sys.particles;
+        let u = (0..p.len())
+            .filter(|&i| p.kind[i] == Kind::Fluid)
+            .map(|i| p.vel[i][0].hypot(p.vel[i][1]))
+            .fold(0.0, f64::max);
+        eprintln!(
+            "still tank α = 0.1 {correction}: {} steps, error {:?}, max |u| {u:.3e} m/s",
+            out.steps, out.error
+        );
+        if out.error.is_some() {
+            f64::INFINITY
+        } else {
+            u
+        }
+    };
+    let split = speed("position");
+    let joint = speed("velocity");
+    // 1e-6 m/s is 1e-4 of the smallest speed the probes resolve (0.1 s in 2 s); the one-equation reading
+    // is reported beside and must be the larger by two orders for the split to be what holds the tank
+    assert!(split < 1e-6, "split: max |u| {split} m/s");
+    assert!(joint > 100.0 * split, "one equation {joint} vs split {split}");
+}
+
+/// Dam break A (§12.1) to t~ = 1.3, M = 800, with the paper's α = 0.1 (`alpha_ref: initial_sum`,
+/// `density_correction: position`, the other keys at their defaults). CISPH2 completes (and to t~ = 3,
+/// front error 0.111 against 0.090 with α = 0); the paper's literal reading (`alpha_ref: rho0`,
+/// `velocity`) diverges at step 23, `off_near_fs` with `velocity` at step 13 (docs/experiments.md).
+#[test]
+fn dam_break_front_alpha_position_split() {
+    // measured on this code (deterministic; ±0.01 absorbs summation-order changes only)
+    let measured: [(&str, f64); 1] = [("cisph2", 0.1114)];
+    for (name, want) in measured {
+        let case = DamBreak {
+            params: DamBreakParams { particles: 800, wall_offset: WallOffset::OnWall, ..Default::default() },
+        };
+        let setup = case.setup().unwrap();
+        let params: ProjectionParams =
+            serde_yaml::from_str("{alpha: 0.1, alpha_ref: initial_sum, density_correction: position}")
+                .unwrap();
+        let mut m = make(name, params);
+        let (_, out) = run_case(&setup, &mut m, 0.002, 1.3, 5, 2);
+        let metrics = case.metrics(&out.series);
+        let err = metrics.iter().find(|x| x.0 == "front_error_martin_moyce").unwrap().1;
+        eprintln!(
+            "dam break {name} M = 800, α = 0.1 split: front error {err:.4}, {} steps, error {:?}, wall {:.2} s",
+            out.steps, out.error, out.totals.wall
         );
         assert!(out.error.is_none(), "{name}: {:?}", out.error);
         if want.is_finite() {

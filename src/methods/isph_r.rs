@@ -300,6 +300,11 @@ impl InnerRows for IsphRRows {
         ctx.beta_u * ctx.rho0 / ctx.dt * (0.5 * r * un)
             + ctx.alpha[i] * (ctx.rho_ref[i] - ctx.rho_star[i]) * (0.25 * r * r) / (ctx.dt * ctx.dt)
     }
+
+    fn density_rhs(&self, ctx: &PpeContext, i: usize) -> f64 {
+        let r = self.operator(ctx).radius(i);
+        ctx.alpha[i] * (ctx.rho_ref[i] - ctx.rho_star[i]) * (0.25 * r * r) / (ctx.dt * ctx.dt)
+    }
 }
 
 /// The ISPH_R method: the shared projection step with [`IsphRRows`]. The step is built in `prepare`, when

@@ -55,6 +55,19 @@ pub enum AlphaRef {
     OffNearFs,
 }
 
+/// Where the α part of the pressure acts (`density_correction`, §15 Q13) [C, not in the paper].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DensityCorrection {
+    /// (19) as one equation: ∇p of the whole solution corrects u^{n+1}, so the velocity that undoes a
+    /// density error is kept into the next steps (the paper's reading).
+    Velocity,
+    /// The same total pressure and the same r^{n+1}, but the part of ∇p that the α source alone drives (a
+    /// second solve with the same matrix, B = α rows only) is taken out of the stored u^{n+1}: the density
+    /// term moves particles without leaving them a velocity.
+    Position,
+}
+
 /// Pressure gradient of the correction step (§4 step 5, §15 Q4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -137,6 +150,10 @@ pub struct ProjectionParams {
     pub mixed_form: MixedForm,
     /// Reference density of the α term: rho0 (default), initial_sum, off_near_fs [C, §15 Q13].
     pub alpha_ref: AlphaRef,
+    /// Only compressed particles (ρ* > ρ_ref) get an α source [C, not in the paper].
+    pub alpha_compressed_only: bool,
+    /// Where the α part of the pressure acts: velocity (the paper's single equation) or position [C].
+    pub density_correction: DensityCorrection,
     /// Correction gradient: sph_symmetric (default), sph_difference, ma2007 [C, §15 Q4].
     pub pressure_gradient: PressureGradient,
     /// CISPH normaliser: tau (default) or trace [C, §15 Q6]; unused by ISPH.
@@ -190,6 +207,8 @@ impl Default for ProjectionParams {
             alpha: 0.1,
             mixed_form: MixedForm::Additive,
             alpha_ref: AlphaRef::Rho0,
+            alpha_compressed_only: false,
+            density_correction: DensityCorrection::Velocity,
             pressure_gradient: PressureGradient::SphSymmetric,
             normaliser: NormaliserParam::Tau,
             cisph1_gradient: Cisph1GradientParam::Difference,
@@ -280,6 +299,12 @@ pub trait InnerRows: Send + Sync {
     /// particle that carries a pressure (fluid, free surface, wall) as a column; return the right-hand side.
     /// Columns of free-surface particles are dropped by the caller (p = 0).
     fn row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64;
+
+    /// The α part of the right-hand side that `row` returns for inner particle `i` (the density term of
+    /// (19) in this row's scaling), for `density_correction: position`.
+    fn density_rhs(&self, ctx: &PpeContext, i: usize) -> f64 {
+        ctx.alpha[i] * (ctx.rho_ref[i] - ctx.rho_star[i]) / (ctx.dt * ctx.dt)
+    }
 }
 
 /// Rows of the SPH Laplacians (§5.1, §5.2) with B_i = β_u ρ0 (∇·u*)_i/Δt + α_i(ρ_ref,i − ρ*_i)/Δt².
@@ -294,8 +319,7 @@ pub struct SphRows {
 impl InnerRows for SphRows {
     fn row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
         ctx.op.laplacian_row(self.laplacian, self.options, i, out);
-        ctx.beta_u * ctx.rho0 * ctx.div[i] / ctx.dt
-            + ctx.alpha[i] * (ctx.rho_ref[i] - ctx.rho_star[i]) / (ctx.dt * ctx.dt)
+        ctx.beta_u * ctx.rho0 * ctx.div[i] / ctx.dt + self.density_rhs(ctx, i)
     }
 }
 
@@ -340,6 +364,7 @@ pub struct Projection {
     div: Vec<f64>,
     alpha_i: Vec<f64>,
     rho_ref: Vec<f64>,
+    rho_ref_step: Vec<f64>,
     rho_ratio: Vec<f64>,
     vol: Vec<f64>,
     include: Vec<bool>,
@@ -352,6 +377,10 @@ pub struct Projection {
     matrix: CsrMatrix,
     rhs: Vec<f64>,
     x: Vec<f64>,
+    rhs_alpha: Vec<f64>,
+    x_alpha: Vec<f64>,
+    p_alpha: Vec<f64>,
+    grad_alpha: Vec<[f64; 2]>,
     solver: LinearSolver,
     nearest_wall: Vec<u32>,
     grad: Vec<[f64; 2]>,
@@ -373,6 +402,7 @@ impl Projection {
             div: Vec::new(),
             alpha_i: Vec::new(),
             rho_ref: Vec::new(),
+            rho_ref_step: Vec::new(),
             rho_ratio: Vec::new(),
             vol: Vec::new(),
             include: Vec::new(),
@@ -385,6 +415,10 @@ impl Projection {
             matrix: CsrMatrix::new(0),
             rhs: Vec::new(),
             x: Vec::new(),
+            rhs_alpha: Vec::new(),
+            x_alpha: Vec::new(),
+            p_alpha: Vec::new(),
+            grad_alpha: Vec::new(),
             solver: LinearSolver::new(),
             nearest_wall: Vec::new(),
             grad: Vec::new(),
@@ -619,6 +653,12 @@ impl Projection {
                 AlphaRef::OffNearFs if fs[i] || sys.nbrs.of(i).iter().any(|&j| fs[j as usize]) => 0.0,
                 _ => alpha,
             };
+            let rho_star = p.rho[i];
+            self.rho_ref_step[i] = if self.params.alpha_compressed_only {
+                self.rho_ref[i].min(rho_star)
+            } else {
+                self.rho_ref[i]
+            };
         }
         let beta_u = match self.params.mixed_form {
             MixedForm::Additive => 1.0,
@@ -696,7 +736,7 @@ impl Projection {
             rho_star: &p.rho,
             div: &self.div,
             alpha: &self.alpha_i,
-            rho_ref: &self.rho_ref,
+            rho_ref: &self.rho_ref_step,
             beta_u,
             rho0,
             dt,
@@ -763,6 +803,20 @@ impl Projection {
                 self.rhs.push(b);
             }
         }
+        let split = self.params.density_correction == DensityCorrection::Position && alpha != 0.0;
+        if split {
+            self.rhs_alpha.clear();
+            self.rhs_alpha.extend(self.unknowns.iter().map(|&i| {
+                let i = i as usize;
+                if p.kind[i] == Kind::Fluid {
+                    rows.density_rhs(&ctx, i)
+                } else {
+                    0.0
+                }
+            }));
+            self.x_alpha.clear();
+            self.x_alpha.extend(self.unknowns.iter().map(|&i| self.p_alpha[i as usize]));
+        }
         self.x.clear();
         self.x.extend(self.unknowns.iter().map(|&i| p.p[i as usize]));
         t_assembly += t2.elapsed().as_secs_f64();
@@ -797,6 +851,21 @@ impl Projection {
         } else {
             None
         };
+        if split && nu_k > 0 {
+            // the α part alone, same matrix; warm start from the last step's α pressure
+            let mut r = self.solver.solve(&self.matrix, &self.rhs_alpha, &mut self.x_alpha, &sp);
+            if r.is_err() && self.params.fallback_lu && sp.kind != SolverKind::SparseLu {
+                self.fallbacks += 1;
+                self.x_alpha.iter_mut().for_each(|x| *x = 0.0);
+                let lu = SolverParams { kind: SolverKind::SparseLu, ..sp };
+                r = self.solver.solve(&self.matrix, &self.rhs_alpha, &mut self.x_alpha, &lu);
+            }
+            r.map_err(|e| StepError::Solver {
+                reason: format!("α part: {e}"),
+                step: sys.step,
+                t_tilde: sys.t_tilde(),
+            })?;
+        }
         info.t_solve = t3.elapsed().as_secs_f64();
         if let Some(s) = solved {
             info.solver_iterations = s.iterations;
@@ -810,6 +879,16 @@ impl Projection {
             p.p[i] = if c == u32::MAX { 0.0 } else { self.x[c as usize] };
         }
         extrapolate_dummy_pressure(&p.pos, &self.nearest_wall, g, rho0, &mut p.p);
+        if split {
+            for i in 0..n {
+                let c = self.col_of[i];
+                self.p_alpha[i] = if c == u32::MAX { 0.0 } else { self.x_alpha[c as usize] };
+            }
+            // the α part has no body-force term: dummies copy their wall particle
+            extrapolate_dummy_pressure(&p.pos, &self.nearest_wall, [0.0; 2], rho0, &mut self.p_alpha);
+        } else {
+            self.p_alpha.iter_mut().for_each(|x| *x = 0.0);
+        }
         Ok(info)
     }
 
@@ -828,34 +907,47 @@ impl Projection {
                 include: &self.ma_include,
                 re: self.params.wall_grad_re_over_h * k.h,
             };
-            let grad_of = |i: usize| -> [f64; 2] {
+            let grad_of = |i: usize, pr: &[f64]| -> [f64; 2] {
                 if p.kind[i] != Kind::Fluid {
                     return [0.0; 2];
                 }
                 if form == PressureGradient::Ma2007 {
-                    let g = ma.gradient(i, &p.p);
+                    let g = ma.gradient(i, pr);
                     return [g[0] / rho0, g[1] / rho0];
                 }
                 let xi = p.pos[i];
-                let pi = p.p[i];
+                let pi = pr[i];
                 let mut a = [0.0; 2];
                 for &j in nbrs.of(i) {
                     let j = j as usize;
                     let r = [xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]];
                     let f = k.grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
                     let w = match form {
-                        PressureGradient::SphDifference => p.mass[j] / rho0 * (p.p[j] - pi) / rho0,
-                        _ => p.mass[j] * (pi + p.p[j]) / (rho0 * rho0),
+                        PressureGradient::SphDifference => p.mass[j] / rho0 * (pr[j] - pi) / rho0,
+                        _ => p.mass[j] * (pi + pr[j]) / (rho0 * rho0),
                     };
                     a[0] += w * f * r[0];
                     a[1] += w * f * r[1];
                 }
                 a
             };
+            let pr = &p.p;
             if sys.threads > 1 {
-                self.grad.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, o)| *o = grad_of(i));
+                self.grad.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, o)| *o = grad_of(i, pr));
             } else {
-                self.grad.iter_mut().enumerate().for_each(|(i, o)| *o = grad_of(i));
+                self.grad.iter_mut().enumerate().for_each(|(i, o)| *o = grad_of(i, pr));
+            }
+            if self.split_active() {
+                let pa = &self.p_alpha;
+                if sys.threads > 1 {
+                    self.grad_alpha
+                        .par_iter_mut()
+                        .enumerate()
+                        .with_min_len(256)
+                        .for_each(|(i, o)| *o = grad_of(i, pa));
+                } else {
+                    self.grad_alpha.iter_mut().enumerate().for_each(|(i, o)| *o = grad_of(i, pa));
+                }
             }
         }
         let min_gap = 0.5 * sys.s;
@@ -885,9 +977,19 @@ impl Projection {
                     &mut u,
                 );
             }
+            if self.split_active() {
+                // r^{n+1} took the whole correction; the stored velocity keeps only the divergence part
+                u[0] += dt * self.grad_alpha[i][0];
+                u[1] += dt * self.grad_alpha[i][1];
+            }
             p.pos[i] = x;
             p.vel[i] = u;
         }
+    }
+
+    /// Whether the α part of the pressure is solved for on its own (`density_correction: position`).
+    fn split_active(&self) -> bool {
+        self.params.density_correction == DensityCorrection::Position && self.params.alpha != 0.0
     }
 }
 
@@ -899,11 +1001,25 @@ impl Method for Projection {
     fn prepare(&mut self, sys: &mut System) -> Result<(), StepError> {
         let n = sys.particles.len();
         let rho0 = sys.physics.rho0;
-        for v in [&mut self.pos_n, &mut self.vel_n, &mut self.u_star, &mut self.visc, &mut self.grad] {
+        for v in [
+            &mut self.pos_n,
+            &mut self.vel_n,
+            &mut self.u_star,
+            &mut self.visc,
+            &mut self.grad,
+            &mut self.grad_alpha,
+        ] {
             v.clear();
             v.resize(n, [0.0; 2]);
         }
-        for v in [&mut self.div, &mut self.alpha_i, &mut self.rho_ref, &mut self.rho_ratio] {
+        for v in [
+            &mut self.div,
+            &mut self.alpha_i,
+            &mut self.rho_ref,
+            &mut self.rho_ref_step,
+            &mut self.rho_ratio,
+            &mut self.p_alpha,
+        ] {
             v.clear();
             v.resize(n, 0.0);
         }
