@@ -7,9 +7,10 @@ name: dam_break_a
 description: dam break A, WCSPH/ISPH/CISPH1/CISPH2, M = 800…7200, to t~ = 3
 case:
   name: dam_break
-# alpha: 0 — with the paper's α = 0.1 every projection run of this reconstruction diverges (still tank and
-# dam break, every α reference and gradient form; see docs/experiments.md), so these runs use the
-# divergence-free PPE (17).
+# alpha: 0 — the paper's α = 0.1 read literally (alpha_ref: rho0, one equation) diverges within 23 steps;
+# with alpha_ref: initial_sum and density_correction: position it runs (M = 800: front errors 0.121 /
+# 0.112 / 0.111 against 0.096 / 0.091 / 0.090 at α = 0; docs/experiments.md). These runs keep the
+# divergence-free PPE (17), so that their figures stay those recorded.
 methods:
   - wcsph
   - {name: isph, params: {alpha: 0.0}}

@@ -1,6 +1,6 @@
 # Dam break A (docs/method.md §12.1) with ISPH_R at the paper's dt~ = 0.008 (§11), M = 800, to t~ = 3.
-# alpha: 0 as for the other projection methods in dam_break_a.yaml (α = 0.1 diverges in this
-# reconstruction; docs/experiments.md). The R_I study of Fig. 10 is the ri_factor axis; add particles
+# alpha: 0 as for the other projection methods in dam_break_a.yaml (α = 0.1 read literally diverges;
+# with alpha_ref: initial_sum, ri_factor 0.5 completes with either density_correction: docs/experiments.md). The R_I study of Fig. 10 is the ri_factor axis; add particles
 # (1250 … 7200) for the convergence study. Measured 2026-12-13 (M = 800): ri_factor 0.5 fails at
 # t~ = 1.62 (front error 0.131 over the Martin & Moyce window), 0.7 at t~ = 1.94 (0.127), 0.9 at
 # t~ = 1.18 (before the window ends); with pressure_gradient: sph_difference 0.7 completes (0.114).

@@ -7,9 +7,9 @@ description: dam break B, closed tank, all methods at M = 7200, to t~ = 4, p2 hi
 case:
   name: dam_break
   params: {particles: 7200, top_wall: true}
-# alpha: 0 — with the paper's α = 0.1 every projection run of this reconstruction diverges (still tank and
-# dam break, every α reference and gradient form; see docs/experiments.md), so these runs use the
-# divergence-free PPE (17).
+# alpha: 0 — the paper's α = 0.1 read literally (alpha_ref: rho0, one equation) diverges; alpha_ref:
+# initial_sum with density_correction: position runs dam break A (docs/experiments.md) but has not been
+# run on this case, so these runs use the divergence-free PPE (17).
 methods:
   - wcsph
   - {name: isph, params: {alpha: 0.0}}

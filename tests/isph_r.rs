@@ -1,10 +1,11 @@
 //! ISPH_R (docs/method.md §6) on the still tank, in the release profile: the hydrostatic exactness of
-//! §14.3 and the neighbour-radius check. Each test prints what it measured and says why its tolerance is
+//! §14.3 and the neighbour-radius check; and dam break A at the paper's step with α = 0.1. Each test prints what it measured and says why its tolerance is
 //! what it is.
 
 mod common;
-use common::hydrostatic_max_error;
+use common::{hydrostatic_max_error, run_case};
 
+use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::still_water::{StillWater, StillWaterParams};
 use isphr::cases::tank::WallOffset;
 use isphr::cases::Case;
@@ -80,4 +81,37 @@ fn neighbour_radius_must_cover_the_stencil() {
     let params: IsphRParams = serde_yaml::from_str("{rw_over_s: 2.0}").unwrap();
     let mut m = IsphR::new(params);
     assert!(m.prepare(&mut sys).is_ok());
+}
+
+/// Dam break A (§12.1), M = 800, at the paper's dt~ = 0.008 to t~ = 3 with the paper's α = 0.1, each
+/// particle's t = 0 summation density as the α reference (`alpha_ref: initial_sum`) and the other keys at
+/// their defaults (R_I factor 0.5). With α = 0 the same run fails at t~ = 1.62 (experiments/
+/// dam_break_a_isph_r.yaml), and with α = 0.1 and ρ0 as the reference it does not start; this one
+/// completes (measured front error 0.1133 over the Martin & Moyce window). With `density_correction:
+/// position` it completes too (0.1246); at R_I factor 0.7 and 0.9 only the one-equation reading does
+/// (docs/experiments.md).
+#[test]
+fn dam_break_a_alpha_initial_sum_completes() {
+    for (correction, want) in [("velocity", 0.1133)] {
+        let case = DamBreak {
+            params: DamBreakParams { particles: 800, wall_offset: WallOffset::OnWall, ..Default::default() },
+        };
+        let setup = case.setup().unwrap();
+        let params: IsphRParams = serde_yaml::from_str(&format!(
+            "{{alpha: 0.1, alpha_ref: initial_sum, density_correction: {correction}}}"
+        ))
+        .unwrap();
+        let mut m = IsphR::new(params);
+        let (_, out) = run_case(&setup, &mut m, 0.008, 3.0, 5, 2);
+        let metrics = case.metrics(&out.series);
+        let err = metrics.iter().find(|x| x.0 == "front_error_martin_moyce").unwrap().1;
+        eprintln!(
+            "ISPH_R dam break M = 800, α = 0.1 initial_sum {correction}: front error {err:.4}, {} steps, \
+             error {:?}, wall {:.2} s",
+            out.steps, out.error, out.totals.wall
+        );
+        assert!(out.error.is_none(), "{correction}: {:?}", out.error);
+        // deterministic; ±0.01 absorbs summation-order changes only
+        assert!((err - want).abs() < 0.01, "{correction}: front error {err}, measured before {want}");
+    }
 }

@@ -130,9 +130,11 @@ fn still_tank_stays_at_rest_cisph2_ma_gradient() {
 /// The defaults (α = 0 as in the experiments). Ignored because it fails (run with `cargo test --release
 /// --test projection -- --ignored`): with the symmetric gradient of (4a) the spurious surface force of
 /// §15 Q4 sets the tank moving for every method, and ISPH and CISPH1, whose Laplacians are not exact for
-/// linear p at the surface and walls, move with every gradient form. With the paper's α = 0.1 every
-/// method diverges within 50–1400 steps (the kernel-sum ρ* of the layers below the surface is 6–30 %
-/// short of ρ0). The numbers are in the closing note of issue 5.
+/// linear p at the surface and walls, move with every gradient form. With the paper's α = 0.1 as one
+/// equation every method diverges within 50–1400 steps (the kernel-sum ρ* of the layers below the surface
+/// is 6–30 % short of ρ0, and with `initial_sum` a √α growth remains); with `alpha_ref: initial_sum` and
+/// `density_correction: position` they still move (ISPH 20.8 s, CISPH1 22.4 s, CISPH2 21.0 s of largest
+/// displacement over 2 s with the other defaults; docs/experiments.md).
 #[test]
 #[ignore = "fails: the default symmetric gradient lets the still tank move (issue 5)"]
 fn still_tank_stays_at_rest() {
@@ -267,8 +269,8 @@ fn density_correction_position_splits_the_alpha_part() {
 /// those of the interior). The one-equation reading (`velocity`) grows exponentially (at a rate ∝ √α, the
 /// position mode of the α = 0 scheme coupled to the velocity); with `density_correction: position` the
 /// largest speed stays at the level the α term's first steps set (measured 3.6e-8 m/s at M = 800). Not
-/// held to 2 s: from about step 1500 a mode at the second row below the surface next to the side walls grows
-/// at the α = 0 scheme's own rate (×10 per 369 steps, measured with α = 0 too, where it starts from
+/// held to 2 s: from about step 1500 a zig-zag mode in the first inner row under the surface row grows at
+/// the α = 0 scheme's own rate (×10 per 369 steps, measured with α = 0 too, where it starts from
 /// round-off and reaches only 1.2e-5 m/s by 2 s), docs/experiments.md.
 #[test]
 fn still_tank_alpha_position_split_removes_the_alpha_growth() {
