@@ -261,6 +261,23 @@ fn density_correction_position_splits_the_alpha_part() {
     assert!(dx_split > 1e-6 * s, "the α part moves the particles");
     assert!(dx_joint_split < 1e-12, "same r^{{n+1}} as the one-equation reading");
     assert!(dp < 1e-9 * p_scale, "same total pressure");
+
+    // sign of the α term against the code's Laplacian (rows ≈ +∇², negative diagonal): with ρ0 as the
+    // reference, ∇²p_α = −α(ρ* − ρ0)/Δt² and p_α = 0 on the surface give Σ V (ρ* − ρ0) p_α =
+    // (Δt²/α) Σ V |∇p_α|² > 0 (Green's identity): compressed particles get p_α > 0. p_α is the difference of
+    // the α = 0.1 and α = 0 solutions on the same r*.
+    let base0 = "solver: sparse_lu, wall_surface: none, velocity_wall_condition: false, alpha_ref: rho0";
+    let zero0 = run(&format!("{{alpha: 0.0, {base0}}}"));
+    let with0 = run(&format!("{{alpha: 0.1, {base0}}}"));
+    let (pz, pw) = (&zero0.particles, &with0.particles);
+    let inner: Vec<usize> = fluid.iter().copied().filter(|&i| !pz.free_surface[i]).collect();
+    let rho0 = case.params.rho0;
+    let work: f64 = inner.iter().map(|&i| (pz.rho[i] - rho0) * (pw.p[i] - pz.p[i])).sum();
+    let norm = (inner.iter().map(|&i| (pz.rho[i] - rho0).powi(2)).sum::<f64>()
+        * inner.iter().map(|&i| (pw.p[i] - pz.p[i]).powi(2)).sum::<f64>())
+    .sqrt();
+    eprintln!("Σ (ρ* − ρ0) p_α over {} inner particles: correlation {:.3}", inner.len(), work / norm);
+    assert!(work > 0.0, "compressed particles must get a positive α pressure");
 }
 
 /// The paper's α = 0.1 on the still tank for 0.5 s (1108 steps), each particle's t = 0 summation density as
