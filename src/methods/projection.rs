@@ -851,6 +851,7 @@ impl Projection {
         } else {
             None
         };
+        let mut alpha_solve = None;
         if split && nu_k > 0 {
             // the α part alone, same matrix; warm start from the last step's α pressure
             let mut r = self.solver.solve(&self.matrix, &self.rhs_alpha, &mut self.x_alpha, &sp);
@@ -860,16 +861,21 @@ impl Projection {
                 let lu = SolverParams { kind: SolverKind::SparseLu, ..sp };
                 r = self.solver.solve(&self.matrix, &self.rhs_alpha, &mut self.x_alpha, &lu);
             }
-            r.map_err(|e| StepError::Solver {
+            alpha_solve = Some(r.map_err(|e| StepError::Solver {
                 reason: format!("α part: {e}"),
                 step: sys.step,
                 t_tilde: sys.t_tilde(),
-            })?;
+            })?);
         }
         info.t_solve = t3.elapsed().as_secs_f64();
         if let Some(s) = solved {
             info.solver_iterations = s.iterations;
             info.residual = s.rel_residual;
+        }
+        if let Some(s) = alpha_solve {
+            // both solves count: the split's cost shows in the iterations and t_solve
+            info.solver_iterations += s.iterations;
+            info.residual = info.residual.max(s.rel_residual);
         }
         self.stats =
             PressureSolveStats { unknowns: nu_k, nnz: self.matrix.nnz(), fs: fs_counts, solve: solved };
