@@ -1,4 +1,4 @@
-//! A dam-break A run (M = 800) step by step with ISPH_R or another projection method, printing the
+//! A dam-break A run (M = 800, or env M) step by step with ISPH_R or another projection method, printing the
 //! largest fluid speed and pressure, where they are, and the solver's work:
 //! `cargo run --release --example isphr_debug -- [isph_r|isph|cisph1|cisph2] '{alpha: 0.0}' DT_TILDE STEPS EVERY`.
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
@@ -18,7 +18,11 @@ fn main() {
     let resolved = registry::resolve_method(name, &params).unwrap();
     let mut m = registry::make_method(name, &resolved).unwrap();
     let case = DamBreak {
-        params: DamBreakParams { particles: 800, wall_offset: WallOffset::OnWall, ..Default::default() },
+        params: DamBreakParams {
+            particles: std::env::var("M").ok().and_then(|v| v.parse().ok()).unwrap_or(800),
+            wall_offset: WallOffset::OnWall,
+            ..Default::default()
+        },
     };
     let setup = case.setup().unwrap();
     let mut sys = setup.system(2);

@@ -47,9 +47,10 @@ pub enum MixedForm {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AlphaRef {
-    /// α(ρ0 − ρ*) literally [default].
+    /// α(ρ0 − ρ*) literally (diverges in every case here: the kernel sum of the rows below the
+    /// surface and next to `on_wall` walls is not ρ0 at rest).
     Rho0,
-    /// α(ρ_i(0) − ρ*_i) with ρ_i(0) each particle's summation density at t = 0.
+    /// α(ρ_i(0) − ρ*_i) with ρ_i(0) each particle's summation density at t = 0 [default].
     InitialSum,
     /// α(ρ0 − ρ*), but α = 0 for a particle that is, or has a neighbour that is, a free-surface particle.
     OffNearFs,
@@ -60,11 +61,12 @@ pub enum AlphaRef {
 #[serde(rename_all = "snake_case")]
 pub enum DensityCorrection {
     /// (19) as one equation: ∇p of the whole solution corrects u^{n+1}, so the velocity that undoes a
-    /// density error is kept into the next steps (the paper's reading).
+    /// density error is kept into the next steps (the paper's reading; with `initial_sum` the dam break
+    /// front error of CISPH2 is 0.19 against 0.11 with `position`).
     Velocity,
     /// The same total pressure and the same r^{n+1}, but the part of ∇p that the α source alone drives (a
     /// second solve with the same matrix, B = α rows only) is taken out of the stored u^{n+1}: the density
-    /// term moves particles without leaving them a velocity.
+    /// term moves particles without leaving them a velocity [default].
     Position,
 }
 
@@ -148,11 +150,13 @@ pub struct ProjectionParams {
     pub alpha: f64,
     /// Additive (default) or blended form of (19) [?, §15 Q1].
     pub mixed_form: MixedForm,
-    /// Reference density of the α term: rho0 (default), initial_sum, off_near_fs [C, §15 Q13].
+    /// Reference density of the α term: initial_sum (default: each particle's kernel sum at t = 0),
+    /// rho0 (the paper's literal reading, which diverges here), off_near_fs [C, §15 Q13].
     pub alpha_ref: AlphaRef,
     /// Only compressed particles (ρ* > ρ_ref) get an α source [C, not in the paper].
     pub alpha_compressed_only: bool,
-    /// Where the α part of the pressure acts: velocity (the paper's single equation) or position [C].
+    /// Where the α part of the pressure acts: position (default: it moves the particles but is not kept
+    /// in their velocity; one more solve per step) or velocity (the paper's single equation) [C].
     pub density_correction: DensityCorrection,
     /// Correction gradient: sph_symmetric (default), sph_difference, ma2007 [C, §15 Q4].
     pub pressure_gradient: PressureGradient,
@@ -206,9 +210,9 @@ impl Default for ProjectionParams {
         Self {
             alpha: 0.1,
             mixed_form: MixedForm::Additive,
-            alpha_ref: AlphaRef::Rho0,
+            alpha_ref: AlphaRef::InitialSum,
             alpha_compressed_only: false,
-            density_correction: DensityCorrection::Velocity,
+            density_correction: DensityCorrection::Position,
             pressure_gradient: PressureGradient::SphSymmetric,
             normaliser: NormaliserParam::Tau,
             cisph1_gradient: Cisph1GradientParam::Difference,
