@@ -9,7 +9,8 @@
 # Budget (measured, docs/experiments.md): WCSPH above M = 3200 is left to `sloshing_small_full.yaml`
 # (this matrix with WCSPH at every M; run it with `--out results/sloshing_small` to add only those two
 # jobs, about 2 300 CPU s). Even so this file needs about 17 400 CPU s (2.4 h on 2 cores) if the
-# projection runs last to t~ = 50: ISPH and CISPH2 cost about 7 800 s each, WCSPH to M = 3200 1 845 s.
+# projection runs last to t~ = 50: ISPH and CISPH2 cost about 7 800 s each, WCSPH to M = 3200 1 845 s
+# (measured on a loaded machine; 588 CPU s on the final WCSPH build, docs/experiments.md).
 # The 45-minute target is not met with this build's projection methods (which, for now, fail early).
 name: sloshing_small
 description: sway sloshing, a0 = 0.001d, ω/ω1 = 0.8, to t~ = 50, WCSPH/ISPH/CISPH2 × M = 288…7200
