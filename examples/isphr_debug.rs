@@ -1,6 +1,7 @@
 //! A dam-break A run (M = 800, or env M) step by step with ISPH_R or another projection method, printing the
 //! largest fluid speed and pressure, where they are, and the solver's work:
 //! `cargo run --release --example isphr_debug -- [isph_r|isph|cisph1|cisph2] '{alpha: 0.0}' DT_TILDE STEPS EVERY`.
+//! Environment: M (particles), LATTICE (set: `wall_offset: lattice`, else `on_wall`), DL (dummy layers, 2).
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::tank::WallOffset;
 use isphr::cases::Case;
@@ -20,7 +21,12 @@ fn main() {
     let case = DamBreak {
         params: DamBreakParams {
             particles: std::env::var("M").ok().and_then(|v| v.parse().ok()).unwrap_or(800),
-            wall_offset: WallOffset::OnWall,
+            wall_offset: if std::env::var_os("LATTICE").is_some() {
+                WallOffset::Lattice
+            } else {
+                WallOffset::OnWall
+            },
+            dummy_layers: std::env::var("DL").ok().and_then(|v| v.parse().ok()).unwrap_or(2),
             ..Default::default()
         },
     };

@@ -87,12 +87,13 @@ fn neighbour_radius_must_cover_the_stencil() {
 /// particle's t = 0 summation density as the α reference (`alpha_ref: initial_sum`) and the other keys at
 /// their defaults (R_I factor 0.5). With α = 0 the same run fails at t~ = 1.62 (experiments/
 /// dam_break_a_isph_r.yaml), and with α = 0.1 and ρ0 as the reference it does not start; this one
-/// completes (measured front error 0.1133 over the Martin & Moyce window). With `density_correction:
-/// position` it completes too (0.1246); at R_I factor 0.7 and 0.9 only the one-equation reading does
+/// completes (measured front error 0.1715 over the Martin & Moyce window; 0.1133 with the correction
+/// gradient `sph_symmetric`, the default before 2026-12-13). With `density_correction: position` it
+/// completed too (0.1246, `sph_symmetric`); at R_I factor 0.7 and 0.9 only the one-equation reading does
 /// (docs/experiments.md).
 #[test]
 fn dam_break_a_alpha_initial_sum_completes() {
-    for (correction, want) in [("velocity", 0.1133)] {
+    for (correction, want) in [("velocity", 0.1715)] {
         let case = DamBreak {
             params: DamBreakParams { particles: 800, wall_offset: WallOffset::OnWall, ..Default::default() },
         };

@@ -136,7 +136,7 @@ fn still_tank_stays_at_rest_cisph2_ma_gradient() {
 /// `density_correction: position` they still move (ISPH 20.8 s, CISPH1 22.4 s, CISPH2 21.0 s of largest
 /// displacement over 2 s with the other defaults; docs/experiments.md).
 #[test]
-#[ignore = "fails: the default symmetric gradient lets the still tank move (issue 5)"]
+#[ignore = "fails: the still tank moves with the default gradient (sph_difference: ISPH leaves at step 1018, CISPH1 1880, CISPH2 1353) as with sph_symmetric (issue 5)"]
 fn still_tank_stays_at_rest() {
     let failures: Vec<&str> = METHODS
         .into_iter()
@@ -174,13 +174,56 @@ fn free_surface_still_tank_flags_only_the_top_row() {
     }
 }
 
+/// Dam break B (§12.2) at M = 7200, first 6 steps of dt~ = 0.002 from rest with α = 0 and the other
+/// defaults: the fluid within 3s of the bottom-left corner rests on two walls, so its speed must stay well
+/// below the free-fall speed g·t_6 (0.038 m/s). With the symmetric gradient (4a) the `on_wall` rows give
+/// the near-wall particles 5–7 g at step 1 (the term 2 p_i Σ V_j ∇W_ij/ρ0 of a pressure p_i ~ ρgH over a
+/// layout whose kernel gradient sum is not zero near the walls); the corner-diagonal particle (1.5s, 1.5s)
+/// then reached 1.33 m/s (ISPH; 0.19 at M = 3200) and ISPH left the tank there at step 16. The bound,
+/// g·t_6/4, is 9× the value measured with the difference form and 1/140 of the faulty one.
+#[test]
+fn dam_break_corner_stays_quiet_from_rest() {
+    use isphr::core::particles::Kind;
+    let case = DamBreak {
+        params: DamBreakParams { particles: 7200, wall_offset: WallOffset::OnWall, ..Default::default() },
+    };
+    let setup = case.setup().unwrap();
+    let dt = 0.002 * setup.physics.t_ref();
+    let steps = 6;
+    let free_fall = setup.physics.g * dt * steps as f64;
+    for name in ["isph", "cisph2"] {
+        let mut sys = setup.system(2);
+        let mut m = make(name, ProjectionParams { alpha: 0.0, ..Default::default() });
+        m.prepare(&mut sys).unwrap();
+        let s = sys.s;
+        let near: Vec<usize> = (0..sys.particles.len())
+            .filter(|&i| {
+                let [x, y] = sys.particles.pos[i];
+                sys.particles.kind[i] == Kind::Fluid && x < 3.0 * s && y < 3.0 * s
+            })
+            .collect();
+        assert_eq!(near.len(), 9);
+        for k in 1..=steps {
+            sys.step = k;
+            m.step(&mut sys, dt).unwrap();
+            sys.t = k as f64 * dt;
+        }
+        let umax =
+            near.iter().map(|&i| sys.particles.vel[i][0].hypot(sys.particles.vel[i][1])).fold(0.0, f64::max);
+        eprintln!("{name} M = 7200: max |u| within 3s of the corner after {steps} steps {umax:.2e} m/s (g·t = {free_fall:.3})");
+        assert!(umax < 0.25 * free_fall, "{name}: {umax} m/s near the corner, free fall {free_fall}");
+    }
+}
+
 /// Dam break A (§12.1) to t~ = 1.3, M = 800, against Martin & Moyce over 0.5 ≤ T ≤ 2.5, with α = 0 and
 /// the other defaults (the runs reach t~ = 3 too: experiments/dam_break_a.yaml).
 #[test]
 fn dam_break_front_per_method() {
-    // measured on this code; the runs are deterministic, ±0.01 absorbs only summation-order changes
-    // (batch runs of the same jobs to t~ = 3 gave the same: 0.0960, 0.0905, 0.0901)
-    let measured: [(&str, f64); 3] = [("isph", 0.0960), ("cisph1", 0.0905), ("cisph2", 0.0901)];
+    // measured on this code; the runs are deterministic, ±0.01 absorbs only summation-order changes.
+    // With `pressure_gradient: sph_symmetric` (the default before 2026-12-13) they were 0.0960, 0.0905,
+    // 0.0901: that form's spurious wall force (see `dam_break_corner_stays_quiet_from_rest`) slowed the
+    // front; the difference form's front runs ahead of Martin & Moyce (x/L 2.73 against 2.56 at t~ = 1)
+    let measured: [(&str, f64); 3] = [("isph", 0.1670), ("cisph1", 0.1644), ("cisph2", 0.1648)];
     for (name, want) in measured {
         let case = DamBreak {
             params: DamBreakParams { particles: 800, wall_offset: WallOffset::OnWall, ..Default::default() },
@@ -328,13 +371,14 @@ fn still_tank_alpha_position_split_removes_the_alpha_growth() {
 }
 
 /// Dam break A (§12.1) to t~ = 1.3, M = 800, with the paper's α = 0.1 (`alpha_ref: initial_sum`,
-/// `density_correction: position`, the other keys at their defaults). CISPH2 completes (and to t~ = 3,
-/// front error 0.111 against 0.090 with α = 0); the paper's literal reading (`alpha_ref: rho0`,
+/// `density_correction: position`, the other keys at their defaults). CISPH2 completes (with the former
+/// `sph_symmetric` default and to t~ = 3, front error 0.111 against 0.090 with α = 0); the paper's literal reading (`alpha_ref: rho0`,
 /// `velocity`) diverges at step 23, `off_near_fs` with `velocity` at step 13 (docs/experiments.md).
 #[test]
 fn dam_break_front_alpha_position_split() {
-    // measured on this code (deterministic; ±0.01 absorbs summation-order changes only)
-    let measured: [(&str, f64); 1] = [("cisph2", 0.1114)];
+    // measured on this code (deterministic; ±0.01 absorbs summation-order changes only); 0.1114 with
+    // `sph_symmetric`, the default before 2026-12-13
+    let measured: [(&str, f64); 1] = [("cisph2", 0.1661)];
     for (name, want) in measured {
         let case = DamBreak {
             params: DamBreakParams { particles: 800, wall_offset: WallOffset::OnWall, ..Default::default() },

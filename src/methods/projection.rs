@@ -74,9 +74,12 @@ pub enum DensityCorrection {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PressureGradient {
-    /// (4a): Σ_j m_j (p_i + p_j)/ρ0² ∇_iW_ij over all kinds [default].
+    /// (4a): Σ_j m_j (p_i + p_j)/ρ0² ∇_iW_ij over all kinds. It equals the difference form plus
+    /// 2 p_i Σ_j V_j ∇_iW_ij/ρ0, which the `on_wall` rows (s/2 from the first fluid row) make O(p_i/(ρ0 s))
+    /// at every wall: at M = 7200 the dam break's near-wall particles get 5–7 g at step 1 and ISPH leaves
+    /// the tank at the bottom-left corner at step 16.
     SphSymmetric,
-    /// (1/ρ0) Σ_j V_j (p_j − p_i) ∇_iW_ij over all kinds.
+    /// (1/ρ0) Σ_j V_j (p_j − p_i) ∇_iW_ij over all kinds [default].
     SphDifference,
     /// Ma's gradient (§7) over fluid and wall particles.
     Ma2007,
@@ -158,7 +161,7 @@ pub struct ProjectionParams {
     /// Where the α part of the pressure acts: position (default: it moves the particles but is not kept
     /// in their velocity; one more solve per step) or velocity (the paper's single equation) [C].
     pub density_correction: DensityCorrection,
-    /// Correction gradient: sph_symmetric (default), sph_difference, ma2007 [C, §15 Q4].
+    /// Correction gradient: sph_difference (default), sph_symmetric, ma2007 [C, §15 Q4].
     pub pressure_gradient: PressureGradient,
     /// CISPH normaliser: tau (default) or trace [C, §15 Q6]; unused by ISPH.
     pub normaliser: NormaliserParam,
@@ -213,7 +216,7 @@ impl Default for ProjectionParams {
             alpha_ref: AlphaRef::InitialSum,
             alpha_compressed_only: false,
             density_correction: DensityCorrection::Position,
-            pressure_gradient: PressureGradient::SphSymmetric,
+            pressure_gradient: PressureGradient::SphDifference,
             normaliser: NormaliserParam::Tau,
             cisph1_gradient: Cisph1GradientParam::Difference,
             fs_mode: FsModeParam::Zheng2012,
