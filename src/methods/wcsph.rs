@@ -908,6 +908,8 @@ struct Terms<V> {
     ur: V,
     /// p_i/ρi² + p_j/ρj² + Π_ij
     coef: V,
+    /// p_j/ρj²
+    por2j: V,
     /// 1/(ρi + ρj)
     inv_rs: V,
     /// max(2 − q, 0) and max(1 − q, 0), for W
@@ -962,7 +964,7 @@ unsafe fn terms<V: F64x4>(c: &VConsts<V>, me: &Me<V>, o: &ColsRef, j: usize, liv
     let mu = ur.min(c.zero) * inv_d2;
     let pi = c.av_beta2.mul_add(mu, c.minus_av_a2) * mu * inv_rs;
     let coef = me.por2 + por2j + pi;
-    Terms { rx, ry, ux, uy, f, ur, coef, inv_rs, t2, t1, r2 }
+    Terms { rx, ry, ux, uy, f, ur, coef, por2j, inv_rs, t2, t1, r2 }
 }
 
 /// `o[jw..jw + 4] += m · v`.
@@ -1184,10 +1186,8 @@ impl Sweep<'_> {
         // SAFETY: the caller's contract
         let (t, mj) = unsafe { (terms(c, me, &self.b, j, live), V::load(self.b.mass, j)) };
         let coef = if self.k.dry_walls_passive {
-            // SAFETY: the caller's contract
-            let por2j = unsafe { V::load(self.b.por2, j) };
             // p_j ≤ 0 (below the smallest normal positive p/ρ²): without p_i/ρi²
-            por2j.lt_select(c.min_positive, t.coef - me.por2, t.coef)
+            t.por2j.lt_select(c.min_positive, t.coef - me.por2, t.coef)
         } else {
             t.coef
         };
