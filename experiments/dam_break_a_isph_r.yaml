@@ -1,24 +1,28 @@
-# Dam break A (docs/method.md §12.1) with ISPH_R at the paper's dt~ = 0.008 (§11), M = 800, to t~ = 3.
-# alpha: 0 as for the other projection methods in dam_break_a.yaml (α = 0.1 read literally diverges;
-# with alpha_ref: initial_sum, ri_factor 0.5 completes with either density_correction: docs/experiments.md). The R_I study of Fig. 10 is the ri_factor axis; add particles
-# (1250 … 7200) for the convergence study. Measured 2026-12-13 (M = 800): ri_factor 0.5 fails at
-# t~ = 1.62 (front error 0.131 over the Martin & Moyce window), 0.7 at t~ = 1.94 (0.127), 0.9 at
-# t~ = 1.18 (before the window ends); with pressure_gradient: sph_difference 0.7 completes (0.114).
+# Dam break A (docs/method.md §12.1) with ISPH_R at the paper's dt~ = 0.008 (§11), to t~ = 3: the
+# convergence over M (800 … 7200) and the R_I study of Fig. 10 (ri_factor 0.5, 0.7, 0.9), with the
+# paper's α = 0.1 against each particle's initial kernel sum (alpha_ref: initial_sum) as one equation
+# (density_correction: velocity), the set-up that runs it at M = 800 (docs/experiments.md). With α = 0, as
+# for the other projection methods in dam_break_a.yaml, M = 800 fails at t~ = 1.62 (ri_factor 0.5),
+# 1.94 (0.7) and 1.18 (0.9). Metrics: front error against Martin & Moyce, unshifted and at its best time
+# shift, the front speed down the tank, and the roughness of p1.
 name: dam_break_a_isph_r
-description: dam break A, ISPH_R, M = 800, dt~ = 0.008, R_I factor 0.5/0.7/0.9, to t~ = 3
+description: dam break A, ISPH_R, α = 0.1 (initial_sum), M = 800…7200 × R_I factor 0.5/0.7/0.9, to t~ = 3
 case:
   name: dam_break
 methods:
-  - {name: isph_r, params: {alpha: 0.0}}
+  - {name: isph_r, params: {alpha: 0.1, alpha_ref: initial_sum, density_correction: velocity}}
 axes:
-  particles: [800]
+  particles: [800, 1800, 3200, 7200]
   ri_factor: [0.5, 0.7, 0.9]
 t_end: 3.0
 outputs:
   interval: 0.008
   snapshots: [1.0, 2.0, 3.0]
 figures:
-  - {kind: time_history, probe: x_front_over_l}
-  - {kind: time_history, probe: y_top_over_h}
-  - {kind: time_history, probe: p1}
-  - {kind: snapshot, time: 2.0}
+  - {kind: time_history, probe: x_front_over_l, filter: {ri_factor: 0.5}, name: fig9_front_by_m}
+  - {kind: time_history, probe: y_top_over_h, filter: {ri_factor: 0.5}, name: fig9_height_by_m}
+  - {kind: time_history, probe: x_front_over_l, filter: {particles: 800}, group_by: ri_factor, name: fig10_front_by_ri}
+  - {kind: time_history, probe: p1, filter: {particles: 800}, group_by: ri_factor, name: fig10_p1_by_ri}
+  - {kind: convergence, metric: front_error_martin_moyce, name: front_error_vs_s}
+  - {kind: convergence, metric: front_error_martin_moyce_shifted, name: front_error_shifted_vs_s}
+  - {kind: snapshot, time: 2.0, filter: {ri_factor: 0.5}}

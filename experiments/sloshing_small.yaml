@@ -60,4 +60,7 @@ figures:
     reference: {isph_r: 2.76, cisph2: 3.24, isph: 3.19, wcsph: 3.70}
     reference_label: "Zheng, Ma & Duan (2014) Fig. 20 (CPU of their 2014 machine)"
     name: headline_cpu_at_log_e_-3.35
+  # a check of the probe: the top of the fluid in the wall column at each time (Eulerian, `eta_top_over_d`),
+  # whichever particle is there; `eta_over_d` follows the particle that was on top at t = 0
+  - {kind: time_history, probe: eta_top_over_d, filter: {particles: 800}, name: top_eta_m800}
   - {kind: snapshot, time: 50.0, filter: {particles: 800}, name: snapshot_m800_t50}

@@ -123,3 +123,38 @@ fn dam_break_a_alpha_initial_sum_completes() {
         assert!((err - want).abs() < 0.01, "{correction}: front error {err}, measured before {want}");
     }
 }
+
+/// The swaying frame with a0 = 0 (issue 7: "a still tank in the moving frame stays still") for ISPH_R
+/// with the options that run the small-amplitude sloshing (`pressure_gradient: corrected`, `surface_walls:
+/// absent`, α = 0): every row, wall stencil and gradient is then exact for the hydrostatic state, so the
+/// tank stays at rest to round-off. M = 288 to t~ = 10 at the paper's dt~ = 0.008 (1250 steps); measured
+/// 2026-12-14 at M = 800 over t~ = 50: |η| ≤ 4.5e-11 d. The bound 1e-6 s is far above round-off and far
+/// below anything the sway would give (a0 = 0.001 d is 0.012 s at this M).
+#[test]
+fn swaying_frame_with_zero_amplitude_stays_at_rest() {
+    use isphr::cases::sloshing::{SloshingSmall, SloshingSmallParams};
+    use isphr::core::body_force::BodyForce;
+    use isphr::core::particles::Kind;
+    let case = SloshingSmall {
+        params: SloshingSmallParams { particles: 288, a0_over_d: 0.0, ..Default::default() },
+    };
+    let setup = case.setup().unwrap();
+    assert!(matches!(setup.body_force, BodyForce::Sway { a0, .. } if a0 == 0.0));
+    let params: IsphRParams =
+        serde_yaml::from_str("{alpha: 0.0, pressure_gradient: corrected, surface_walls: absent}").unwrap();
+    let (sys, out) = run_case(&setup, &mut IsphR::new(params), 0.008, 10.0, 25, 1);
+    assert!(out.error.is_none(), "{:?}", out.error);
+    let s = setup.s;
+    let p = &sys.particles;
+    let disp = (0..p.len())
+        .filter(|&i| p.kind[i] == Kind::Fluid)
+        .map(|i| (p.pos[i][0] - setup.particles.pos[i][0]).hypot(p.pos[i][1] - setup.particles.pos[i][1]))
+        .fold(0.0, f64::max);
+    let eta = out.series.column(SloshingSmall::ETA).unwrap();
+    let eta_max = eta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    eprintln!(
+        "ISPH_R, swaying frame with a0 = 0, M = 288, t~ = 10: max displacement {:.3e} s, max |η|/d {eta_max:.3e}",
+        disp / s
+    );
+    assert!(disp < 1e-6 * s, "a fluid particle moved {} s", disp / s);
+}

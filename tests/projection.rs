@@ -484,3 +484,46 @@ fn dam_break_b_shifting_keeps_the_fluid_from_compressing() {
     assert!(worst[0] < BOUND_SHIFTED, "with shifting: {}", worst[0]);
     assert!(worst[1] > BOUND_UNSHIFTED, "without shifting: {}", worst[1]);
 }
+
+/// The single solve of `hydrostatic_single_solve` with the dummy particles in the rows (`dummy_rows:
+/// extrapolated`: p_d from the nearest wall unknown as §8.3 extrapolates it after the solve), on both wall
+/// layouts. The full support removes the part of ISPH's and CISPH1's error that the truncation at the walls
+/// makes; what is left comes from the truncation at the free surface, which no wall rule reaches. CISPH2
+/// stays exact (its rows are exact for linear p on any support). Measured (ρgd): ISPH 0.281 → 0.0274 and
+/// CISPH1 0.0918 → 0.00685 with `lattice` walls; with `on_wall` CISPH1 0.214 → 0.0306 but ISPH 0.270 →
+/// 0.376, the s/2 gap between the wall row and the first fluid row being a layout its Laplacian is not
+/// exact on either. The bound: at least 8× smaller on the uniform lattice.
+#[test]
+fn hydrostatic_single_solve_with_dummies_in_the_rows() {
+    let solve = |name: &str, offset: WallOffset, dummies: &str| {
+        let case = StillWater {
+            params: StillWaterParams {
+                particles: 800,
+                h_over_s: 1.8,
+                wall_offset: offset,
+                ..Default::default()
+            },
+        };
+        let setup = case.setup().unwrap();
+        let mut sys = setup.system(1);
+        let params: ProjectionParams = serde_yaml::from_str(&format!(
+            "{{alpha: 0.0, solver: sparse_lu, wall_surface: none, dummy_rows: {dummies}}}"
+        ))
+        .unwrap();
+        let mut m = make(name, params);
+        m.prepare(&mut sys).unwrap();
+        m.predict_and_solve(&mut sys, 0.002 * setup.physics.t_ref()).unwrap();
+        hydrostatic_max_error(&sys, case.params.rho0, case.params.g, case.params.depth)
+    };
+    for offset in [WallOffset::OnWall, WallOffset::Lattice] {
+        for name in METHODS {
+            let (none, with) = (solve(name, offset, "none"), solve(name, offset, "extrapolated"));
+            eprintln!("hydrostatic single solve {name} {offset:?}: {none:.3e} (dummy_rows none), {with:.3e} (extrapolated)");
+            match (name, offset) {
+                ("cisph2", _) => assert!(none < 1e-8 && with < 1e-8, "{name} {offset:?}: {none} {with}"),
+                (_, WallOffset::Lattice) => assert!(with < none / 8.0, "{name}: {none} → {with}"),
+                _ => {}
+            }
+        }
+    }
+}

@@ -489,7 +489,13 @@ fn sloshing_results_carry_the_analytic_column_and_the_headline_table() {
         let s = store::read_series(&store::job_dir(&out, &r.id)).unwrap();
         assert_eq!(
             s.names,
-            ["eta_over_d", "eta_quarter_over_d", "eta_analytic_over_d", "eta_quarter_analytic_over_d"]
+            [
+                "eta_over_d",
+                "eta_quarter_over_d",
+                "eta_top_over_d",
+                "eta_analytic_over_d",
+                "eta_quarter_analytic_over_d"
+            ]
         );
         // the stored analytic column is the linear solution at the stored times
         let a = s.column("eta_analytic_over_d").unwrap();
@@ -592,4 +598,43 @@ fn plan_into_a_closed_pipe_ends_quietly() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "status {:?}: {stderr}", out.status);
     assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+/// `merge --metrics`: a metric that was lost from (or never written to) a job's record is recomputed from
+/// the stored series with no solver run, to the same value the run wrote, and the summary carries it.
+#[test]
+fn merge_recomputes_metrics_from_the_stored_series() {
+    let dir = scratch("remetric");
+    let e = parse(&SMALL.replace("t_end: 0.05", "t_end: 0.45"));
+    let out = dir.join("res");
+    let opts = runner::SweepOptions {
+        out: out.clone(),
+        threads: 1,
+        force: false,
+        retry_failed: false,
+        quiet: true,
+        shard: None,
+    };
+    runner::run_sweep(&e, &opts).unwrap();
+    let id = &e.jobs[0].id;
+    let written = store::read_job(&out, id).unwrap();
+    let key = "front_error_koshizuka_oka";
+    let value = written.metrics[key].expect("the run computed the metric");
+    // an older build's record: without the metric, and with a stale value of another
+    let mut old = written.clone();
+    old.metrics.remove(key);
+    old.metrics.insert("front_speed_over_sqrt_gh".into(), Some(-1.0));
+    let path = store::job_dir(&out, id).join("job.json");
+    fs::write(&path, serde_json::to_vec_pretty(&old).unwrap()).unwrap();
+    let runs = runner::SOLVER_RUNS.load(std::sync::atomic::Ordering::SeqCst);
+    let o = Command::new(bin()).args(["merge", "--metrics"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("metrics recomputed for 1 jobs"));
+    assert_eq!(runner::SOLVER_RUNS.load(std::sync::atomic::Ordering::SeqCst), runs);
+    let now = store::read_job(&out, id).unwrap();
+    assert_eq!(now.metrics[key], Some(value));
+    assert_eq!(now.metrics["front_speed_over_sqrt_gh"], written.metrics["front_speed_over_sqrt_gh"]);
+    assert_eq!((now.steps, now.wall_s, &now.status), (written.steps, written.wall_s, &written.status));
+    let records = figures::records_from_summary(&out).unwrap();
+    assert_eq!(records[0].metrics[key], Some(value));
 }

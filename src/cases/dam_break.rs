@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::error_measures::roughness;
-use super::reference::{front_error, ReferenceSeries};
+use super::reference::{front_error, front_speed, front_time_shift, ReferenceSeries};
 use super::tank::{set_hydrostatic_pressure, FluidBlock, Tank, WallOffset};
 use super::{lattice_for, Case, CaseError, CaseSetup, Metric, Overlay};
 use crate::core::body_force::BodyForce;
@@ -110,6 +110,12 @@ impl DamBreak {
     pub const ROUGHNESS_WINDOW: f64 = 0.1;
     /// Start of the pressure roughness metrics (t~): after the impulsive start.
     pub const ROUGHNESS_START: f64 = 0.1;
+    /// Shifts searched by `front_time_shift_martin_moyce` (t~), every 0.001.
+    pub const FRONT_SHIFT_RANGE: (f64, f64) = (-0.4, 0.4);
+    /// Positions X_f/L over which `front_speed_over_sqrt_gh` is fitted: down the tank, before the far
+    /// wall (X_f/L = 4 in the paper's tank). Martin & Moyce's five points there give 1.378 (test in
+    /// reference.rs).
+    pub const FRONT_SPEED_BAND: (f64, f64) = (2.5, 3.5);
     /// Suffix of a sensor's second column: the fluid's pressure at the sensor point on the wall (Shepard
     /// average of the fluid particles, `ProbeKind::FluidPressure`), beside the wall particles'
     /// interpolated pressure in the column named after the sensor. WCSPH's wall particles keep the density
@@ -207,6 +213,17 @@ impl Case for DamBreak {
             out.push(("front_error_points".into(), e.points_used as f64));
             let e = front_error(&series.t_tilde, front, &ReferenceSeries::koshizuka_oka_1996_front());
             out.push(("front_error_koshizuka_oka".into(), e.mean_relative_error));
+            // how the front differs from Martin & Moyce: by a lead taken at the start (a time shift) or by
+            // its speed down the tank (X_f/L from 2.5 to 3.5, in √(gH))
+            let mm = ReferenceSeries::martin_moyce_1952_front();
+            let (shift, e) = front_time_shift(&series.t_tilde, front, &mm, Self::FRONT_SHIFT_RANGE, 0.001)
+                .map_or((f64::NAN, f64::NAN), |(s, e)| (s, e.mean_relative_error));
+            out.push(("front_time_shift_martin_moyce".into(), shift));
+            out.push(("front_error_martin_moyce_shifted".into(), e));
+            let scale = self.params.column_width / self.params.column_height;
+            let v =
+                front_speed(&series.t_tilde, front, Self::FRONT_SPEED_BAND).map_or(f64::NAN, |v| v * scale);
+            out.push(("front_speed_over_sqrt_gh".into(), v));
         }
         // pressure roughness per sensor (docs/method.md §12.1–12.2 "oscillations"): RMS of p/(ρ0 g H) minus
         // its centred moving average over ROUGHNESS_WINDOW t~, on t~ ≥ ROUGHNESS_START (skips the start)

@@ -165,9 +165,83 @@ pub fn front_error(sim_t: &[f64], sim_front: &[f64], reference: &ReferenceSeries
     FrontError { mean_relative_error: if n > 0 { sum / n as f64 } else { f64::NAN }, points_used: n }
 }
 
+/// Least-squares slope dX/dt~ of a front over the samples whose X lies in `band` (inclusive), in the
+/// series' own units (X_f/L per t~ for the dam break); `None` with fewer than 3 such samples. A band of
+/// positions, not of times, so that fronts that run at different speeds are compared over the same
+/// stretch of the tank, before any of them reaches the far wall.
+pub fn front_speed(t: &[f64], x: &[f64], band: (f64, f64)) -> Option<f64> {
+    assert_eq!(t.len(), x.len(), "time and front differ in length");
+    let pts = || t.iter().zip(x).filter(|&(_, &x)| x >= band.0 && x <= band.1);
+    let n = pts().count();
+    if n < 3 {
+        return None;
+    }
+    let (mt, mx) = pts().fold((0.0, 0.0), |(a, b), (&t, &x)| (a + t, b + x));
+    let (mt, mx) = (mt / n as f64, mx / n as f64);
+    let (sxy, sxx) =
+        pts().fold((0.0, 0.0), |(a, b), (&t, &x)| (a + (t - mt) * (x - mx), b + (t - mt) * (t - mt)));
+    (sxx > 0.0).then(|| sxy / sxx)
+}
+
+/// The time shift Δ (t~) that minimises [`front_error`] when the simulated front is compared at
+/// t~_k − Δ instead of t~_k (Δ > 0: the simulation is Δ ahead of the reference), searched on the grid
+/// `range.0, range.0 + step, …, range.1`; only shifts at which every reference point of the window is
+/// still inside the simulated time range count. Returns (Δ, the error at Δ), or `None` if no shift does.
+/// The first of equal minima (smallest Δ) is kept, so the result does not depend on rounding noise
+/// beyond that.
+pub fn front_time_shift(
+    sim_t: &[f64],
+    sim_front: &[f64],
+    reference: &ReferenceSeries,
+    range: (f64, f64),
+    step: f64,
+) -> Option<(f64, FrontError)> {
+    assert!(step > 0.0 && range.1 >= range.0, "bad shift grid");
+    let (lo, hi) = FRONT_ERROR_T_WINDOW;
+    let window = reference.x.iter().filter(|&&t| (lo..=hi).contains(&(2.0 * t))).count();
+    let n = ((range.1 - range.0) / step).round() as usize;
+    let mut best: Option<(f64, FrontError)> = None;
+    for k in 0..=n {
+        let shift = range.0 + k as f64 * step;
+        let shifted: Vec<f64> = sim_t.iter().map(|&t| t + shift).collect();
+        let e = front_error(&shifted, sim_front, reference);
+        if e.points_used == window && best.is_none_or(|(_, b)| e.mean_relative_error < b.mean_relative_error)
+        {
+            best = Some((shift, e));
+        }
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn front_speed_and_time_shift_of_exact_fronts() {
+        // a straight front X = 1 + 2.8 t~: slope 2.8 over any band it crosses, whatever else it does
+        let t: Vec<f64> = (0..=400).map(|k| k as f64 * 0.005).collect();
+        let x: Vec<f64> = t.iter().map(|&t| if t < 0.5 { 1.0 } else { 1.0 + 2.8 * (t - 0.5) }).collect();
+        let v = front_speed(&t, &x, (2.5, 3.5)).unwrap();
+        assert!((v - 2.8).abs() < 1e-12, "{v}");
+        assert_eq!(front_speed(&t, &x, (10.0, 11.0)), None);
+        // the reference itself, 0.1 t~ early: the search finds 0.1 and the error there is rounding
+        let mm = ReferenceSeries::martin_moyce_1952_front();
+        let sim_t: Vec<f64> = (0..=2000).map(|k| k as f64 * 0.001).collect();
+        let sim_x: Vec<f64> = sim_t
+            .iter()
+            .map(|&t| interpolate_linear(&mm.x, &mm.y, (t + 0.1).clamp(mm.x[0], mm.x[mm.len() - 1])).unwrap())
+            .collect();
+        let unshifted = front_error(&sim_t, &sim_x, &mm).mean_relative_error;
+        let (shift, e) = front_time_shift(&sim_t, &sim_x, &mm, (-0.3, 0.3), 0.001).unwrap();
+        assert!((shift - 0.1).abs() < 1e-9, "{shift}");
+        assert!(e.mean_relative_error < 1e-9 && unshifted > 0.05, "{e:?} {unshifted}");
+        assert_eq!(e.points_used, 8);
+        // Martin & Moyce's own speed down the tank: their five points with 2.5 ≤ Z ≤ 3.5, fitted by hand
+        // (Σ(t − t̄)(x − x̄) = 0.1749, Σ(t − t̄)² = 0.06347): 2.7556 L per t~, 1.378 √(gH) with L = H/2
+        let v = front_speed(&mm.x, &mm.y, (2.5, 3.5)).unwrap();
+        assert!((v - 2.7556).abs() < 1e-4, "{v}");
+    }
 
     fn sorted(s: &ReferenceSeries) -> bool {
         s.x.windows(2).all(|w| w[0] <= w[1])

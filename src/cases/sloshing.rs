@@ -159,6 +159,11 @@ impl SloshingSmall {
     pub const ETA_QUARTER: &'static str = "eta_quarter_over_d";
     /// Series column beside it: the analytic η/d at that column's centre.
     pub const ETA_QUARTER_ANALYTIC: &'static str = "eta_quarter_analytic_over_d";
+    /// Second reading of η/d at the left wall, Eulerian: the top of the fluid in the wall column at each
+    /// time (highest fluid particle within one spacing of the wall, plus s/2, minus d), whichever particle
+    /// that is. [`Self::ETA`] follows the particles that were on top at t = 0; where the one next to the
+    /// wall is drawn under the surface, the two part.
+    pub const ETA_TOP: &'static str = "eta_top_over_d";
     /// Start of the "late" window of the amplitude ratio (t~): after about three forcing periods
     /// (2π/ω = 6.5 t~ at the defaults), where §12.4 says SPH starts to dissipate.
     pub const LATE_START: f64 = 30.0;
@@ -290,6 +295,11 @@ impl Case for SloshingSmall {
                 kind: column_top(Self::quarter_column(b.s, b.nx).0),
                 scale: q.depth,
             },
+            Probe {
+                name: Self::ETA_TOP.into(),
+                kind: ProbeKind::ColumnHeight { x_wall: 0.0, inward: 1.0, y0: q.depth },
+                scale: q.depth,
+            },
         ];
         Ok(CaseSetup {
             particles: b.setup_particles,
@@ -320,7 +330,8 @@ impl Case for SloshingSmall {
     /// centre of the probed column: the part of E_rη the probe position alone explains),
     /// `eta_max_over_d`, `eta_analytic_max_over_d` (max |η|/d over the run),
     /// `eta_amplitude_ratio_late` (max |η| / max |η_a| over t~ ≥ `LATE_START`) and, for the
-    /// quarter probe, `e_r_eta_quarter` (E_rη against η_a at that column's centre).
+    /// quarter probe, `e_r_eta_quarter` (E_rη against η_a at that column's centre), and `e_r_eta_top`
+    /// (E_rη of the Eulerian wall-column top [`Self::ETA_TOP`] against η_a at x = −L/2).
     fn metrics(&self, series: &Series) -> Vec<Metric> {
         let Some(eta) = series.column(Self::ETA) else { return Vec::new() };
         if eta.is_empty() {
@@ -336,6 +347,9 @@ impl Case for SloshingSmall {
                 let aq = self.analytic_eta_at(Self::quarter_column(s, nx).1, t);
                 out.push(("e_r_eta_quarter".into(), elevation_error(eq, &aq, 1.0)));
             }
+        }
+        if let Some(top) = series.column(Self::ETA_TOP) {
+            out.push(("e_r_eta_top".into(), elevation_error(top, &a, 1.0)));
         }
         let amax = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         out.push(("eta_max_over_d".into(), amax(eta)));
@@ -353,12 +367,11 @@ impl Case for SloshingSmall {
             "linear theory (§12.4, {} modes), a0/d = {}, ω/ω1 = {}",
             self.params.analytic_modes, self.params.a0_over_d, self.params.omega_ratio
         );
-        let mut out = vec![Overlay {
-            probe: Self::ETA.into(),
-            label: label.clone(),
-            points: t.iter().copied().zip(self.analytic_eta_over_d(&t)).collect(),
-            line: true,
-        }];
+        let wall: Vec<(f64, f64)> = t.iter().copied().zip(self.analytic_eta_over_d(&t)).collect();
+        let mut out = vec![
+            Overlay { probe: Self::ETA.into(), label: label.clone(), points: wall.clone(), line: true },
+            Overlay { probe: Self::ETA_TOP.into(), label: label.clone(), points: wall, line: true },
+        ];
         if let Some((s, nx)) = self.lattice() {
             let x = Self::quarter_column(s, nx).1;
             out.push(Overlay {
@@ -736,6 +749,16 @@ mod tests {
             assert!((x[0] - 0.5 * s).abs() < 1e-15 && (x[1] - (0.5 - 0.5 * s)).abs() < 1e-15, "{x:?}");
             assert_eq!(y_initial[0], x[1]);
             assert_eq!(setup.probes[0].measure(&setup.particles, s), 0.0);
+            // the Eulerian reading: 0 at rest; when the top particle of the wall column is drawn under
+            // (here to mid-depth), the particle-following probe follows it, the column top does not
+            let top = &setup.probes[2];
+            assert_eq!(top.name, SloshingSmall::ETA_TOP);
+            assert!(top.measure(&setup.particles, s).abs() < 1e-15);
+            let mut moved = setup.particles.clone();
+            moved.pos[particles[0]][1] = 0.25;
+            let (follow, column) = (setup.probes[0].measure(&moved, s), top.measure(&moved, s));
+            assert!((follow - (0.25 - x[1]) / 0.5).abs() < 1e-15, "{follow}");
+            assert!((column + s / 0.5).abs() < 1e-12, "{column}");
             assert_eq!(setup.physics.l_ref, 0.5);
             let BodyForce::Sway { g, a0, omega } = setup.body_force else { panic!("not swaying") };
             assert_eq!((g, a0), (9.81, 0.0005));

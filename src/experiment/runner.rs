@@ -309,6 +309,38 @@ pub fn merge(exp: &Experiment, out: &Path) -> Result<Vec<JobRecord>> {
     Ok(records)
 }
 
+/// Recompute the metrics of every stored job in `out/jobs/` that has a time series, from that series, with
+/// the current code (after a metric was added or changed since the run), and rewrite its `job.json`
+/// atomically; the case is rebuilt from the record's own case parameters, so jobs of an older plan count
+/// too, and the series, snapshots and other fields are left as they are. Returns the number of jobs
+/// updated. Run [`merge`] after it to rebuild the summary.
+pub fn recompute_metrics(out: &Path) -> Result<usize> {
+    let jobs = out.join("jobs");
+    let mut dirs: Vec<PathBuf> = match std::fs::read_dir(&jobs) {
+        Ok(entries) => entries.filter_map(|e| e.ok().map(|e| e.path())).collect(),
+        Err(_) => return Ok(0),
+    };
+    dirs.sort();
+    let mut updated = 0;
+    for dir in dirs {
+        let Some(id) = dir.file_name().and_then(|n| n.to_str()).map(str::to_owned) else { continue };
+        // leftovers of an interrupted write (.tmp-…, .old-…) are not jobs
+        if id.starts_with('.') || !dir.join("series.parquet").exists() {
+            continue;
+        }
+        let Ok(mut record) = store::read_job(out, &id) else { continue };
+        let series = store::read_series(&dir)?;
+        let case = registry::make_case(&record.case, &record.case_params)
+            .map_err(|e| anyhow::anyhow!("{id}: {}: {}", e.path, e.message))?;
+        for (name, v) in case.metrics(&series) {
+            record.metrics.insert(name, v.is_finite().then_some(v));
+        }
+        store::write_atomic(&dir.join("job.json"), &serde_json::to_vec_pretty(&record)?)?;
+        updated += 1;
+    }
+    Ok(updated)
+}
+
 /// Run the jobs of an experiment that are not done, then rebuild the summary.
 pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepReport> {
     std::fs::create_dir_all(&opts.out).with_context(|| format!("cannot create {}", opts.out.display()))?;

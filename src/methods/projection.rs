@@ -102,6 +102,21 @@ pub enum SurfaceWalls {
     Absent,
 }
 
+/// Whether the rows of the pressure equation read the dummy particles (`dummy_rows`) [C, not in the paper].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DummyRows {
+    /// No row reads them: dummies enter only the kernel sums (ρ*, viscosity, ∇·u*) and the correction
+    /// gradient (§8.1) [default].
+    None,
+    /// The fluid rows read them with the pressure §8.3 gives them after the solve, p_d = p_w + ρ0 g_eff ·
+    /// (r_d − r_w) from the nearest wall particle w: the coefficient of d goes to w's column (dropped where
+    /// w carries no unknown, p_w = 0) and ρ0 g_eff · (r_d − r_w) times it to the right-hand side. The
+    /// operators near a wall then see a full support, so the hydrostatic state solves the ISPH and CISPH1
+    /// rows next to the walls too. A dummy whose wall no row reads (`surface_walls: absent`) is left out.
+    Extrapolated,
+}
+
 /// Particle shifting after the correction step [C, not in the paper].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -238,6 +253,9 @@ pub struct ProjectionParams {
     pub wall_surface: WallSurface,
     /// What the `wall_surface` walls are to the other rows: zero (default: known p = 0) or absent [C].
     pub surface_walls: SurfaceWalls,
+    /// Whether the rows read the dummy particles: none (default, §8.1) or extrapolated (§8.3's dummy
+    /// pressure in terms of the wall unknown) [C, not in the paper].
+    pub dummy_rows: DummyRows,
     /// Particle shifting: none (default) or lind2012 [C, not in the paper].
     pub shifting: Shifting,
     /// A of Lind's diffusion coefficient D = A h |u| Δt, 2 (their value; range 1–6).
@@ -278,6 +296,7 @@ impl Default for ProjectionParams {
             velocity_wall_condition: true,
             wall_surface: WallSurface::Density,
             surface_walls: SurfaceWalls::Zero,
+            dummy_rows: DummyRows::None,
             shifting: Shifting::None,
             shifting_a: 2.0,
             shifting_max_over_s: 0.2,
@@ -714,6 +733,14 @@ impl Projection {
                     self.include[i] = p.kind[i] != Kind::Dummy && !self.surface_wall[i];
                 }
             }
+            if self.params.dummy_rows == DummyRows::Extrapolated {
+                for i in 0..n {
+                    if p.kind[i] == Kind::Dummy {
+                        let w = self.nearest_wall[i];
+                        self.include[i] = w != u32::MAX && self.include[w as usize];
+                    }
+                }
+            }
         }
         // (3) free surface at r*
         let fs_counts = {
@@ -871,6 +898,8 @@ impl Projection {
         let unknowns = &self.unknowns;
         let col_of = &self.col_of;
         let (u_star, vel_n) = (&self.u_star, &self.vel_n);
+        let dummies_read = self.params.dummy_rows == DummyRows::Extrapolated;
+        let nearest_wall = &self.nearest_wall;
         let fill = |c: usize, chunk: &mut RowChunk| -> Result<(), usize> {
             chunk.entries.clear();
             chunk.lengths.clear();
@@ -896,8 +925,17 @@ impl Projection {
                     .ok_or(i)?,
                 };
                 let before = chunk.entries.len();
+                let mut rhs = rhs;
                 for &(j, v) in &chunk.scratch {
-                    let cj = col_of[j as usize];
+                    let mut j = j as usize;
+                    if dummies_read && p.kind[j] == Kind::Dummy {
+                        // p_d = p_w + ρ0 g_eff·(r_d − r_w) (§8.3): the known part to the right-hand side
+                        let w = nearest_wall[j] as usize;
+                        let dr = [p.pos[j][0] - p.pos[w][0], p.pos[j][1] - p.pos[w][1]];
+                        rhs -= v * rho0 * (g[0] * dr[0] + g[1] * dr[1]);
+                        j = w;
+                    }
+                    let cj = col_of[j];
                     if cj != u32::MAX {
                         chunk.entries.push((cj as usize, v));
                     }

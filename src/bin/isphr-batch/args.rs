@@ -47,6 +47,10 @@ pub enum Command {
     Merge {
         /// Results directory.
         results: PathBuf,
+        /// First recompute every stored job's metrics from its time series with this build (after a
+        /// metric was added or changed; no solver runs), rewriting each job.json atomically.
+        #[arg(long)]
+        metrics: bool,
     },
     /// Run the sweep on SLURM: write an sbatch job array (one task per shard, each running
     /// `isphr-batch run --shard I/N`) and a dependent job that merges the summary and draws the

@@ -44,7 +44,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Some(Command::Plan { file }) => plan(&file),
         Some(Command::Plot { results }) => plot(&results),
         Some(Command::Status { results }) => status(&results),
-        Some(Command::Merge { results }) => merge(&results),
+        Some(Command::Merge { results, metrics }) => merge(&results, metrics),
         Some(Command::Slurm { file, opts }) => slurm_cmd(&file, &opts),
         None => match cli.file {
             Some(file) => run(&file, &cli.run),
@@ -170,8 +170,12 @@ fn plot(path: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn merge(path: &Path) -> Result<ExitCode> {
+fn merge(path: &Path, metrics: bool) -> Result<ExitCode> {
     let (dir, exp) = results_dir(path)?;
+    if metrics {
+        let n = runner::recompute_metrics(&dir)?;
+        say!("{}: metrics recomputed for {n} jobs from their series", dir.display());
+    }
     let records = runner::merge(&exp, &dir)?;
     say!(
         "{}: summary of {} of {} jobs",
