@@ -1,9 +1,9 @@
 # Dam break A (docs/method.md §12.1) with ISPH_R at the paper's dt~ = 0.008 (§11), to t~ = 3: the
 # convergence over M (800 … 7200) and the R_I study of Fig. 10 (ri_factor 0.5, 0.7, 0.9), with the
 # paper's α = 0.1 against each particle's initial kernel sum (alpha_ref: initial_sum) as one equation
-# (density_correction: velocity), the set-up that runs it at M = 800 (docs/experiments.md). With α = 0, as
-# for the other projection methods in dam_break_a.yaml, M = 800 fails at t~ = 1.62 (ri_factor 0.5),
-# 1.94 (0.7) and 1.18 (0.9). Metrics: front error against Martin & Moyce, unshifted and at its best time
+# (density_correction: velocity), the set-up that runs M = 800 with ri_factor 0.5 (tests/isph_r.rs).
+# Measured 2026-12-14: of the 12 jobs only that one reaches t~ = 3; the others fail at t~ = 0.84–1.86
+# (docs/experiments.md). Metrics: front error against Martin & Moyce, unshifted and at its best time
 # shift, the front speed down the tank, and the roughness of p1.
 name: dam_break_a_isph_r
 description: dam break A, ISPH_R, α = 0.1 (initial_sum), M = 800…7200 × R_I factor 0.5/0.7/0.9, to t~ = 3

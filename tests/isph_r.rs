@@ -127,9 +127,11 @@ fn dam_break_a_alpha_initial_sum_completes() {
 /// The swaying frame with a0 = 0 (issue 7: "a still tank in the moving frame stays still") for ISPH_R
 /// with the options that run the small-amplitude sloshing (`pressure_gradient: corrected`, `surface_walls:
 /// absent`, α = 0): every row, wall stencil and gradient is then exact for the hydrostatic state, so the
-/// tank stays at rest to round-off. M = 288 to t~ = 10 at the paper's dt~ = 0.008 (1250 steps); measured
-/// 2026-12-14 at M = 800 over t~ = 50: |η| ≤ 4.5e-11 d. The bound 1e-6 s is far above round-off and far
-/// below anything the sway would give (a0 = 0.001 d is 0.012 s at this M).
+/// tank stays at rest to round-off. M = 288 to t~ = 10 at the paper's dt~ = 0.008 (1250 steps; measured
+/// 2026-12-14: largest displacement 8.7e-11 s, |η| 3.9e-13 d; at M = 800 over t~ = 50, |η| ≤ 4.5e-11 d).
+/// The bounds, 1e-6 s and 1e-9 d, are far above round-off and far below what the sway would give
+/// (a0 = 0.001 d is 0.012 s at this M, η up to 4.5e-3 d). With a0 = 0 the frame's acceleration term is
+/// zero: this checks the swaying body force's path, not its value (the WCSPH test checks it bitwise).
 #[test]
 fn swaying_frame_with_zero_amplitude_stays_at_rest() {
     use isphr::cases::sloshing::{SloshingSmall, SloshingSmallParams};
@@ -157,4 +159,5 @@ fn swaying_frame_with_zero_amplitude_stays_at_rest() {
         disp / s
     );
     assert!(disp < 1e-6 * s, "a fluid particle moved {} s", disp / s);
+    assert!(eta_max < 1e-9, "|η|/d reached {eta_max}");
 }

@@ -215,7 +215,7 @@ fn interrupted_writes_leave_nothing_half_written_and_are_cleaned() {
     fs::create_dir_all(out.join("jobs").join(format!(".tmp-{}-999", e.jobs[0].id))).unwrap();
     fs::write(out.join("jobs").join(format!(".tmp-{}-999", e.jobs[0].id)).join("job.json"), "{trunc")
         .unwrap();
-    assert!(runner::needs_run(&out, &e.jobs[0].id, false, false), "a temporary directory is not a result");
+    assert!(runner::needs_run(&out, &e.jobs[0], false, false), "a temporary directory is not a result");
     let opts = runner::SweepOptions {
         out: out.clone(),
         threads: 1,
@@ -626,15 +626,137 @@ fn merge_recomputes_metrics_from_the_stored_series() {
     old.metrics.insert("front_speed_over_sqrt_gh".into(), Some(-1.0));
     let path = store::job_dir(&out, id).join("job.json");
     fs::write(&path, serde_json::to_vec_pretty(&old).unwrap()).unwrap();
-    let runs = runner::SOLVER_RUNS.load(std::sync::atomic::Ordering::SeqCst);
+    let series_written =
+        fs::metadata(store::job_dir(&out, id).join("series.parquet")).unwrap().modified().unwrap();
+    // a job of an older plan beside it: recomputed too, reported, and left out of the summary
+    let stale = store::job_dir(&out, "wcsph-000000000000");
+    copy_dir(&store::job_dir(&out, id), &stale);
+    let mut rec = store::read_job(&out, id).unwrap();
+    rec.id = "wcsph-000000000000".into();
+    fs::write(stale.join("job.json"), serde_json::to_vec_pretty(&rec).unwrap()).unwrap();
     let o = Command::new(bin()).args(["merge", "--metrics"]).arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("metrics recomputed for 1 jobs"));
-    assert_eq!(runner::SOLVER_RUNS.load(std::sync::atomic::Ordering::SeqCst), runs);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("metrics recomputed for 2 jobs"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("1 job directories are not in the plan"));
+    // no solver ran: the series is the one the run wrote
+    let series_now =
+        fs::metadata(store::job_dir(&out, id).join("series.parquet")).unwrap().modified().unwrap();
+    assert_eq!(series_now, series_written);
     let now = store::read_job(&out, id).unwrap();
     assert_eq!(now.metrics[key], Some(value));
     assert_eq!(now.metrics["front_speed_over_sqrt_gh"], written.metrics["front_speed_over_sqrt_gh"]);
     assert_eq!((now.steps, now.wall_s, &now.status), (written.steps, written.wall_s, &written.status));
     let records = figures::records_from_summary(&out).unwrap();
+    assert_eq!(records.len(), 1);
     assert_eq!(records[0].metrics[key], Some(value));
+    assert_eq!(store::read_job(&out, "wcsph-000000000000").unwrap().metrics[key], Some(value));
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    fs::create_dir_all(to).unwrap();
+    for e in fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+/// Ids leave the defaults out, so a parameter added to a method (at a default that keeps the old
+/// behaviour) leaves the ids and the stored results of its jobs alone; a default that changed is caught by
+/// the stored record's parameters, and the job reruns.
+#[test]
+fn ids_survive_an_added_default_and_a_changed_default_reruns() {
+    let e = parse(SMALL);
+    let job = &e.jobs[0];
+    // the job as an older build, without `xsph_eps` (at its default here), would have made it
+    let mut older = job.clone();
+    let key = serde_yaml::Value::from("xsph_eps");
+    assert!(older.method_params.remove(&key).is_some());
+    assert_eq!(older.canonical(), job.canonical());
+    // a value off the default is in the id
+    let mut other = job.clone();
+    other.method_params.insert(key.clone(), serde_yaml::Value::from(0.125));
+    assert_ne!(other.canonical(), job.canonical());
+
+    let dir = scratch("defaults");
+    let out = dir.join("res");
+    let opts = runner::SweepOptions {
+        out: out.clone(),
+        threads: 1,
+        force: false,
+        retry_failed: false,
+        quiet: true,
+        shard: None,
+    };
+    runner::run_sweep(&e, &opts).unwrap();
+    assert!(!runner::needs_run(&out, job, false, false));
+    let path = store::job_dir(&out, &job.id).join("job.json");
+    let written = store::read_job(&out, &job.id).unwrap();
+    // a record from before the parameter existed: still this job's result
+    let mut rec = written.clone();
+    rec.method_params.remove(&key);
+    fs::write(&path, serde_json::to_vec_pretty(&rec).unwrap()).unwrap();
+    assert!(runner::record_matches(job, &rec));
+    assert!(!runner::needs_run(&out, job, false, false));
+    // a record run when the default was another value: stale, rerun, not in the summary
+    rec.method_params.insert(key, serde_yaml::Value::from(0.125));
+    fs::write(&path, serde_json::to_vec_pretty(&rec).unwrap()).unwrap();
+    assert!(!runner::record_matches(job, &rec));
+    assert!(runner::needs_run(&out, job, false, false));
+    assert!(runner::merge(&e, &out).unwrap().is_empty());
+    let o = Command::new(bin()).arg("status").arg(&out).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("stale"), "{}", String::from_utf8_lossy(&o.stdout));
+    let rep = runner::run_sweep(&e, &opts).unwrap();
+    assert_eq!(rep.skipped, 0);
+    assert_eq!(store::read_job(&out, &job.id).unwrap().method_params, written.method_params);
+}
+
+/// Results of an older build (its id hashed every parameter, its record without `outputs` and without a
+/// parameter added since) are given their job's id in today's plan and not rerun; a stored job that
+/// recorded other outputs is not taken for it.
+#[test]
+fn results_of_an_older_build_are_adopted_not_rerun() {
+    let text = format!("{SMALL}outputs: {{interval: 0.01, snapshots: [0.05]}}\n");
+    let e = parse(&text);
+    let job = &e.jobs[0];
+    let dir = scratch("adopt");
+    let out = dir.join("res");
+    let opts = runner::SweepOptions {
+        out: out.clone(),
+        threads: 1,
+        force: false,
+        retry_failed: false,
+        quiet: true,
+        shard: None,
+    };
+    runner::run_sweep(&e, &opts).unwrap();
+    let written = store::read_job(&out, &job.id).unwrap();
+    let series_written =
+        fs::metadata(store::job_dir(&out, &job.id).join("series.parquet")).unwrap().modified().unwrap();
+    // as an older build left it
+    let old_id = "wcsph-0123456789ab";
+    fs::rename(store::job_dir(&out, &job.id), store::job_dir(&out, old_id)).unwrap();
+    let mut rec = written.clone();
+    rec.id = old_id.into();
+    rec.outputs = None;
+    rec.method_params.remove(serde_yaml::Value::from("xsph_eps"));
+    fs::write(store::job_dir(&out, old_id).join("job.json"), serde_json::to_vec_pretty(&rec).unwrap())
+        .unwrap();
+    // the same job asked with other outputs does not take it
+    let other = parse(&format!("{SMALL}outputs: {{interval: 0.02, snapshots: [0.05]}}\n"));
+    assert!(runner::adopt_older_results(&other, &out).unwrap().is_empty());
+    let other = parse(&format!("{SMALL}outputs: {{interval: 0.01, snapshots: [0.04]}}\n"));
+    assert!(runner::adopt_older_results(&other, &out).unwrap().is_empty());
+    assert_eq!(runner::jobs_not_in_plan(&e, &out), [old_id]);
+    // the plan's own job does, and the sweep then has nothing to run
+    let rep = runner::run_sweep(&e, &opts).unwrap();
+    assert_eq!((rep.skipped, rep.ran_ok), (1, 0));
+    assert!(runner::jobs_not_in_plan(&e, &out).is_empty());
+    let now = store::read_job(&out, &job.id).unwrap();
+    assert_eq!(now.method_params, written.method_params);
+    assert_eq!(now.outputs, Some(job.outputs.clone()));
+    assert_eq!((now.steps, now.wall_s), (written.steps, written.wall_s));
+    let series_now =
+        fs::metadata(store::job_dir(&out, &job.id).join("series.parquet")).unwrap().modified().unwrap();
+    assert_eq!(series_now, series_written);
+    assert_eq!(runner::merge(&e, &out).unwrap().len(), 1);
 }

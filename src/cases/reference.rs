@@ -166,11 +166,16 @@ pub fn front_error(sim_t: &[f64], sim_front: &[f64], reference: &ReferenceSeries
 }
 
 /// Least-squares slope dX/dt~ of a front over the samples whose X lies in `band` (inclusive), in the
-/// series' own units (X_f/L per t~ for the dam break); `None` with fewer than 3 such samples. A band of
-/// positions, not of times, so that fronts that run at different speeds are compared over the same
-/// stretch of the tank, before any of them reaches the far wall.
+/// series' own units (X_f/L per t~ for the dam break). A band of positions, not of times, so that fronts
+/// that run at different speeds are compared over the same stretch of the tank, before any of them
+/// reaches the far wall. `None` unless the front crossed the whole band (a sample below it and one above
+/// it, so that a run that stopped inside the band is not fitted on part of it) with at least 3 samples
+/// inside.
 pub fn front_speed(t: &[f64], x: &[f64], band: (f64, f64)) -> Option<f64> {
     assert_eq!(t.len(), x.len(), "time and front differ in length");
+    if !(x.iter().any(|&v| v < band.0) && x.iter().any(|&v| v > band.1)) {
+        return None;
+    }
     let pts = || t.iter().zip(x).filter(|&(_, &x)| x >= band.0 && x <= band.1);
     let n = pts().count();
     if n < 3 {
@@ -186,9 +191,10 @@ pub fn front_speed(t: &[f64], x: &[f64], band: (f64, f64)) -> Option<f64> {
 /// The time shift Δ (t~) that minimises [`front_error`] when the simulated front is compared at
 /// t~_k − Δ instead of t~_k (Δ > 0: the simulation is Δ ahead of the reference), searched on the grid
 /// `range.0, range.0 + step, …, range.1`; only shifts at which every reference point of the window is
-/// still inside the simulated time range count. Returns (Δ, the error at Δ), or `None` if no shift does.
-/// The first of equal minima (smallest Δ) is kept, so the result does not depend on rounding noise
-/// beyond that.
+/// still inside the simulated time range, and the error is finite, count. Returns (Δ, the error at Δ), or
+/// `None` if no shift counts or if the best one is the first or last that counts while the grid goes on
+/// beyond it (a minimum set by where the run starts or stops, e.g. a run that failed early, not by the
+/// fit). The first of equal minima (smallest Δ) is kept.
 pub fn front_time_shift(
     sim_t: &[f64],
     sim_front: &[f64],
@@ -200,17 +206,24 @@ pub fn front_time_shift(
     let (lo, hi) = FRONT_ERROR_T_WINDOW;
     let window = reference.x.iter().filter(|&&t| (lo..=hi).contains(&(2.0 * t))).count();
     let n = ((range.1 - range.0) / step).round() as usize;
-    let mut best: Option<(f64, FrontError)> = None;
+    let (mut best, mut first, mut last): (Option<(usize, FrontError)>, Option<usize>, usize) =
+        (None, None, 0);
     for k in 0..=n {
         let shift = range.0 + k as f64 * step;
         let shifted: Vec<f64> = sim_t.iter().map(|&t| t + shift).collect();
         let e = front_error(&shifted, sim_front, reference);
-        if e.points_used == window && best.is_none_or(|(_, b)| e.mean_relative_error < b.mean_relative_error)
-        {
-            best = Some((shift, e));
+        if e.points_used != window || !e.mean_relative_error.is_finite() {
+            continue;
+        }
+        first.get_or_insert(k);
+        last = k;
+        if best.is_none_or(|(_, b)| e.mean_relative_error < b.mean_relative_error) {
+            best = Some((k, e));
         }
     }
-    best
+    let (k, e) = best?;
+    let on_edge = (Some(k) == first && k > 0) || (k == last && k < n);
+    (!on_edge).then(|| (range.0 + k as f64 * step, e))
 }
 
 #[cfg(test)]
@@ -237,6 +250,14 @@ mod tests {
         assert!((shift - 0.1).abs() < 1e-9, "{shift}");
         assert!(e.mean_relative_error < 1e-9 && unshifted > 0.05, "{e:?} {unshifted}");
         assert_eq!(e.points_used, 8);
+        // a run that stopped at t~ = 1.0, before the window's last point (1.16): every shift it allows is
+        // ≥ 0.16, and the reference 0.1 early is best at that edge, which says where the run stopped, not
+        // how it fits: no shift
+        let k = sim_t.iter().position(|&t| t > 1.0).unwrap();
+        assert_eq!(front_time_shift(&sim_t[..k], &sim_x[..k], &mm, (-0.3, 0.3), 0.001), None);
+        // nor a speed from a run that stopped inside the band
+        let j = x.iter().position(|&v| v > 3.0).unwrap();
+        assert_eq!(front_speed(&t[..j], &x[..j], (2.5, 3.5)), None);
         // Martin & Moyce's own speed down the tank: their five points with 2.5 ≤ Z ≤ 3.5, fitted by hand
         // (Σ(t − t̄)(x − x̄) = 0.1749, Σ(t − t̄)² = 0.06347): 2.7556 L per t~, 1.378 √(gH) with L = H/2
         let v = front_speed(&mm.x, &mm.y, (2.5, 3.5)).unwrap();

@@ -78,6 +78,7 @@ fn blank_record(job: &Job, threads: usize) -> JobRecord {
         solver_iterations: 0,
         max_residual: 0.0,
         metrics: Default::default(),
+        outputs: Some(job.outputs.clone()),
         finished: String::new(),
     }
 }
@@ -262,15 +263,22 @@ pub fn jobs_in_shard(jobs: &[Job], i: usize, n: usize) -> Vec<&Job> {
 }
 
 /// Whether a job should run now.
-pub fn needs_run(out: &Path, id: &str, force: bool, retry_failed: bool) -> bool {
+pub fn needs_run(out: &Path, job: &Job, force: bool, retry_failed: bool) -> bool {
     if force {
         return true;
     }
-    match store::read_job(out, id) {
+    match store::read_job(out, &job.id) {
         Err(_) => true,
-        Ok(rec) if rec.status == "ok" => !store::job_is_valid_ok(out, id),
+        Ok(rec) if !record_matches(job, &rec) => true,
+        Ok(rec) if rec.status == "ok" => !store::job_is_valid_ok(out, &job.id),
         Ok(_) => retry_failed,
     }
+}
+
+/// Whether the stored record under a job's id was run with the job's parameters ([`Job::matches_record`]):
+/// not so when a default has changed since (the id leaves defaults out), and then the job reruns.
+pub fn record_matches(job: &Job, rec: &JobRecord) -> bool {
+    job.matches_record(&rec.method, &rec.case, rec.dt_tilde, rec.t_end, &rec.case_params, &rec.method_params)
 }
 
 /// Write the manifest and the experiment file into the results directory.
@@ -303,42 +311,156 @@ fn write_manifest(
 
 /// Rebuild `summary.parquet` from the job directories of the plan; returns the records.
 pub fn merge(exp: &Experiment, out: &Path) -> Result<Vec<JobRecord>> {
-    let mut records: Vec<JobRecord> =
-        exp.jobs.iter().filter_map(|j| store::read_job(out, &j.id).ok()).collect();
+    let mut records: Vec<JobRecord> = exp
+        .jobs
+        .iter()
+        .filter_map(|j| store::read_job(out, &j.id).ok().filter(|r| record_matches(j, r)))
+        .collect();
     store::write_summary(out, &mut records)?;
     Ok(records)
+}
+
+/// What [`recompute_metrics`] did.
+#[derive(Debug, Default)]
+pub struct RecomputeReport {
+    /// Jobs whose `job.json` was rewritten.
+    pub updated: usize,
+    /// Jobs left as they were, each with why (unreadable series, parameters this build rejects).
+    pub skipped: Vec<String>,
 }
 
 /// Recompute the metrics of every stored job in `out/jobs/` that has a time series, from that series, with
 /// the current code (after a metric was added or changed since the run), and rewrite its `job.json`
 /// atomically; the case is rebuilt from the record's own case parameters, so jobs of an older plan count
-/// too, and the series, snapshots and other fields are left as they are. Returns the number of jobs
-/// updated. Run [`merge`] after it to rebuild the summary.
-pub fn recompute_metrics(out: &Path) -> Result<usize> {
+/// too, and the series, snapshots and other fields are left as they are (a metric this build no longer
+/// computes keeps its old value). A job that cannot be redone (unreadable series, case parameters this
+/// build rejects) is skipped with its reason; the others go on. Not meant to run beside a sweep writing
+/// the same directory. Run [`merge`] after it to rebuild the summary.
+pub fn recompute_metrics(out: &Path) -> Result<RecomputeReport> {
     let jobs = out.join("jobs");
     let mut dirs: Vec<PathBuf> = match std::fs::read_dir(&jobs) {
         Ok(entries) => entries.filter_map(|e| e.ok().map(|e| e.path())).collect(),
-        Err(_) => return Ok(0),
+        Err(_) => return Ok(RecomputeReport::default()),
     };
     dirs.sort();
-    let mut updated = 0;
+    let mut report = RecomputeReport::default();
     for dir in dirs {
         let Some(id) = dir.file_name().and_then(|n| n.to_str()).map(str::to_owned) else { continue };
         // leftovers of an interrupted write (.tmp-…, .old-…) are not jobs
         if id.starts_with('.') || !dir.join("series.parquet").exists() {
             continue;
         }
-        let Ok(mut record) = store::read_job(out, &id) else { continue };
-        let series = store::read_series(&dir)?;
-        let case = registry::make_case(&record.case, &record.case_params)
-            .map_err(|e| anyhow::anyhow!("{id}: {}: {}", e.path, e.message))?;
-        for (name, v) in case.metrics(&series) {
-            record.metrics.insert(name, v.is_finite().then_some(v));
+        let redo = || -> Result<()> {
+            let mut record = store::read_job(out, &id)?;
+            let series = store::read_series(&dir)?;
+            let case = registry::make_case(&record.case, &record.case_params)
+                .map_err(|e| anyhow::anyhow!("{}: {}", e.path, e.message))?;
+            for (name, v) in case.metrics(&series) {
+                record.metrics.insert(name, v.is_finite().then_some(v));
+            }
+            store::write_atomic(&dir.join("job.json"), &serde_json::to_vec_pretty(&record)?)
+        };
+        match redo() {
+            Ok(()) => report.updated += 1,
+            Err(e) => report.skipped.push(format!("{id}: {e:#}")),
         }
-        store::write_atomic(&dir.join("job.json"), &serde_json::to_vec_pretty(&record)?)?;
-        updated += 1;
     }
-    Ok(updated)
+    Ok(report)
+}
+
+/// Job directories in `out/jobs/` whose id is not in the plan of `exp`: results of an older version of
+/// the file or of the code (a job's id hashes its resolved parameters, so a parameter added to a method
+/// or case gives its jobs new ids). [`merge`] leaves them out of the summary; `run` leaves them on disk.
+pub fn jobs_not_in_plan(exp: &Experiment, out: &Path) -> Vec<String> {
+    let planned: std::collections::BTreeSet<&str> = exp.jobs.iter().map(|j| j.id.as_str()).collect();
+    let mut ids: Vec<String> = std::fs::read_dir(out.join("jobs"))
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok()?.file_name().into_string().ok())
+                .filter(|id| !id.starts_with('.') && !planned.contains(id.as_str()))
+                .collect()
+        })
+        .unwrap_or_default();
+    ids.sort();
+    ids
+}
+
+/// Give stored results of an older build their job's id in today's plan: a job directory that is not in
+/// the plan (its id was hashed by a build that counted every parameter, or before a parameter was added)
+/// is renamed to the id of the plan job it was run for, when that job has no directory yet, its record
+/// matches the job's parameters ([`record_matches`]: new parameters at their defaults) and it recorded the
+/// same outputs (from the record, or for older records from the series' sampling and the snapshot steps
+/// on disk). Its `job.json` then carries the new id and the job's full parameters. Returns (old id, new
+/// id) for each adopted job. A crash between the rename and the rewrite leaves a directory that `run`
+/// treats as not done.
+pub fn adopt_older_results(exp: &Experiment, out: &Path) -> Result<Vec<(String, String)>> {
+    let orphans = jobs_not_in_plan(exp, out);
+    if orphans.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut candidates: Vec<(String, JobRecord)> =
+        orphans.into_iter().filter_map(|id| store::read_job(out, &id).ok().map(|r| (id, r))).collect();
+    let mut adopted = Vec::new();
+    for job in &exp.jobs {
+        let to = store::job_dir(out, &job.id);
+        if to.exists() {
+            continue;
+        }
+        let Some(k) = candidates
+            .iter()
+            .position(|(id, r)| record_matches(job, r) && outputs_match(job, r, &store::job_dir(out, id)))
+        else {
+            continue;
+        };
+        let (old_id, mut rec) = candidates.swap_remove(k);
+        std::fs::rename(store::job_dir(out, &old_id), &to)
+            .with_context(|| format!("cannot rename job {old_id} to {}", job.id))?;
+        rec.id = job.id.clone();
+        rec.case_params = job.case_params.clone();
+        rec.method_params = job.method_params.clone();
+        rec.outputs = Some(job.outputs.clone());
+        store::write_atomic(&to.join("job.json"), &serde_json::to_vec_pretty(&rec)?)?;
+        adopted.push((old_id, job.id.clone()));
+    }
+    Ok(adopted)
+}
+
+/// Whether a stored job recorded what `job` asks for: the record's outputs if it has them; otherwise the
+/// probe stride of its series and the snapshot steps it holds (those up to the steps it did).
+fn outputs_match(job: &Job, rec: &JobRecord, dir: &Path) -> bool {
+    if let Some(o) = &rec.outputs {
+        return *o == job.outputs;
+    }
+    if job.static_case {
+        return true;
+    }
+    let Ok(series) = store::read_series(dir) else { return false };
+    let every = ((job.outputs.interval / job.dt_tilde).round() as u64).max(1);
+    let stride_ok = match series.step.as_slice() {
+        [a, b, ..] => b - a == every || (b - a < every && *b == rec.steps),
+        _ => rec.steps == 0,
+    };
+    if !stride_ok {
+        return false;
+    }
+    let n = job.n_steps();
+    let mut want: Vec<u64> =
+        job.outputs.snapshots.iter().map(|&t| ((t / job.dt_tilde).round() as u64).min(n)).collect();
+    want.retain(|&k| k <= rec.steps);
+    want.sort_unstable();
+    want.dedup();
+    let have: Vec<u64> = match store::read_parquet(&dir.join("snapshots.parquet")) {
+        Ok(df) => match df.column("step").and_then(|c| c.i64().map(|c| c.clone())) {
+            Ok(c) => {
+                let mut v: Vec<u64> = c.into_no_null_iter().map(|k| k as u64).collect();
+                v.dedup();
+                v
+            }
+            Err(_) => return false,
+        },
+        Err(_) => return false,
+    };
+    have == want
 }
 
 /// Run the jobs of an experiment that are not done, then rebuild the summary.
@@ -355,9 +477,13 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepReport> {
         Some(_) => store::clean_leftovers_of(&opts.out, mine.iter().map(|j| j.id.as_str()))?,
         None => store::clean_leftovers(&opts.out)?,
     };
+    if opts.shard.is_none() {
+        // a shard leaves this to the unsharded run or the merge: shards share the directory
+        adopt_older_results(exp, &opts.out)?;
+    }
     let mut report = SweepReport { planned: mine.len(), ..Default::default() };
     let todo: Vec<&Job> =
-        mine.iter().copied().filter(|j| needs_run(&opts.out, &j.id, opts.force, opts.retry_failed)).collect();
+        mine.iter().copied().filter(|j| needs_run(&opts.out, j, opts.force, opts.retry_failed)).collect();
     report.skipped = mine.len() - todo.len();
     let threads = opts.threads.max(1);
     let concurrent = todo.len().clamp(1, threads);

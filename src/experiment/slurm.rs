@@ -101,7 +101,12 @@ pub fn shard_count(jobs: usize, requested: Option<usize>) -> usize {
 /// what to resubmit after an array ended with failed or cancelled tasks.
 pub fn unfinished_shards(exp: &Experiment, out: &Path, n: usize) -> Vec<usize> {
     (0..n)
-        .filter(|&i| jobs_in_shard(&exp.jobs, i, n).iter().any(|j| !store::job_is_valid_ok(out, &j.id)))
+        .filter(|&i| {
+            jobs_in_shard(&exp.jobs, i, n).iter().any(|j| {
+                !store::job_is_valid_ok(out, &j.id)
+                    || !store::read_job(out, &j.id).is_ok_and(|r| super::runner::record_matches(j, &r))
+            })
+        })
         .collect()
 }
 

@@ -298,17 +298,51 @@ pub struct Job {
 }
 
 impl Job {
-    /// The canonical text the id is hashed from.
+    /// The canonical text the id is hashed from: case, method, dt~, t_end, outputs, and the case and
+    /// method parameters that differ from this build's defaults. Leaving the defaults out keeps a job's id
+    /// when a later build adds a parameter whose default keeps the old behaviour; a changed default is
+    /// caught by comparing the stored record's parameters instead ([`Job::matches_record`]).
     pub fn canonical(&self) -> String {
         let mut m = Mapping::new();
         m.insert("case".into(), self.case.clone().into());
-        m.insert("case_params".into(), Value::Mapping(self.case_params.clone()));
+        let case_defaults = registry::case_defaults(&self.case).unwrap_or_default();
+        m.insert("case_params".into(), Value::Mapping(without_defaults(&self.case_params, &case_defaults)));
         m.insert("method".into(), self.method.clone().into());
-        m.insert("method_params".into(), Value::Mapping(self.method_params.clone()));
+        let method_defaults = registry::method_defaults(&self.method).unwrap_or_default();
+        m.insert(
+            "method_params".into(),
+            Value::Mapping(without_defaults(&self.method_params, &method_defaults)),
+        );
         m.insert("dt_tilde".into(), self.dt_tilde.into());
         m.insert("t_end".into(), self.t_end.into());
         m.insert("outputs".into(), serde_yaml::to_value(&self.outputs).expect("outputs serialise"));
         canonical_text(&Value::Mapping(m))
+    }
+
+    /// Whether a stored record was made with this job's parameters: the same method, case, dt~ and t_end,
+    /// and every resolved case and method parameter equal, where a parameter the record does not have
+    /// (added to the code after it was run) counts as equal when the job holds it at its default. A
+    /// record that fails this under the job's id was run with a default that has changed since.
+    pub fn matches_record(
+        &self,
+        method: &str,
+        case: &str,
+        dt_tilde: f64,
+        t_end: f64,
+        case_params: &Mapping,
+        method_params: &Mapping,
+    ) -> bool {
+        let same = |now: &Mapping, then: &Mapping, defaults: Option<Mapping>| {
+            let defaults = defaults.unwrap_or_default();
+            then.iter().all(|(k, v)| now.get(k) == Some(v))
+                && now.iter().all(|(k, v)| then.contains_key(k) || defaults.get(k) == Some(v))
+        };
+        self.method == method
+            && self.case == case
+            && self.dt_tilde == dt_tilde
+            && self.t_end == t_end
+            && same(&self.case_params, case_params, registry::case_defaults(&self.case))
+            && same(&self.method_params, method_params, registry::method_defaults(&self.method))
     }
 
     /// Number of steps: round(t_end / dt~) (1 for a case without a time loop).
@@ -335,6 +369,11 @@ pub struct Experiment {
     pub figures: Vec<FigureSpec>,
     /// Names of the axes, in file order.
     pub axis_names: Vec<String>,
+}
+
+/// The entries of `params` whose value differs from (or is missing in) `defaults`.
+fn without_defaults(params: &Mapping, defaults: &Mapping) -> Mapping {
+    params.iter().filter(|(k, v)| defaults.get(*k) != Some(*v)).map(|(k, v)| (k.clone(), v.clone())).collect()
 }
 
 /// Deterministic text of a YAML value: mappings with sorted keys, floats in shortest

@@ -82,6 +82,9 @@ pub struct JobRecord {
     pub max_residual: f64,
     /// Error metrics against references (null where undefined).
     pub metrics: BTreeMap<String, Option<f64>>,
+    /// What was recorded (absent in records of builds before 2026-12-14).
+    #[serde(default)]
+    pub outputs: Option<crate::experiment::spec::Outputs>,
     /// RFC 3339 time the job finished.
     pub finished: String,
 }

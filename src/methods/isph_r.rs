@@ -300,7 +300,8 @@ pub struct IsphRRows {
 }
 
 impl IsphRRows {
-    /// The circle-mean operator over the context's particles (fluid and wall, no dummies) and lists.
+    /// The circle-mean operator over the particles the context includes (fluid and wall; dummies too under
+    /// `dummy_rows: extrapolated`) and lists.
     pub fn operator<'a>(&self, ctx: &PpeContext<'a>) -> RankineOperator<'a> {
         RankineOperator::new(ctx.op.pos, ctx.op.nbrs, ctx.op.include, ctx.op.kernel.support(), self.opts)
     }

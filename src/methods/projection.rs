@@ -372,8 +372,10 @@ pub struct PpeContext<'a> {
 /// [`SphRows`]; ISPH_R plugs in its Rankine-source rows (§6.4) here.
 pub trait InnerRows: Send + Sync {
     /// Push the row of inner particle `i` into `out` as (particle, coefficient), diagonal first, any
-    /// particle that carries a pressure (fluid, free surface, wall) as a column; return the right-hand side.
-    /// Columns of free-surface particles are dropped by the caller (p = 0).
+    /// particle that carries a pressure (fluid, free surface, wall; a dummy under `dummy_rows:
+    /// extrapolated`) as a column; return the right-hand side. Columns of free-surface particles are
+    /// dropped by the caller (p = 0); a dummy's goes to its wall particle's column, its extrapolation to
+    /// the right-hand side.
     fn row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64;
 
     /// The α part of the right-hand side that `row` returns for inner particle `i` (the density term of

@@ -173,8 +173,27 @@ fn plot(path: &Path) -> Result<ExitCode> {
 fn merge(path: &Path, metrics: bool) -> Result<ExitCode> {
     let (dir, exp) = results_dir(path)?;
     if metrics {
-        let n = runner::recompute_metrics(&dir)?;
-        say!("{}: metrics recomputed for {n} jobs from their series", dir.display());
+        let r = runner::recompute_metrics(&dir)?;
+        say!("{}: metrics recomputed for {} jobs from their series", dir.display(), r.updated);
+        for why in &r.skipped {
+            eprintln!("isphr-batch: skipped {why}");
+        }
+    }
+    let adopted = runner::adopt_older_results(&exp, &dir)?;
+    if !adopted.is_empty() {
+        say!("{}: {} jobs of an older build given their ids in this plan", dir.display(), adopted.len());
+    }
+    let orphans = runner::jobs_not_in_plan(&exp, &dir);
+    if !orphans.is_empty() {
+        eprintln!(
+            "isphr-batch: {} job directories are not in the plan of {} (results of an older file or build: \
+             a parameter added to a method or case changes its jobs' ids); kept on disk, left out of the \
+             summary: {}{}",
+            orphans.len(),
+            dir.join("experiment.yaml").display(),
+            orphans.iter().take(4).cloned().collect::<Vec<_>>().join(", "),
+            if orphans.len() > 4 { ", …" } else { "" }
+        );
     }
     let records = runner::merge(&exp, &dir)?;
     say!(
@@ -191,6 +210,10 @@ fn status(path: &Path) -> Result<ExitCode> {
     let (mut ok, mut failed, mut pending) = (0, 0, 0);
     for j in &exp.jobs {
         let (state, why) = match store::read_job(&dir, &j.id) {
+            Ok(r) if !runner::record_matches(j, &r) => {
+                pending += 1;
+                ("stale", "run with other values of the parameters' defaults; will rerun".to_string())
+            }
             Ok(r) if r.status == "ok" && store::job_is_valid_ok(&dir, &j.id) => {
                 ok += 1;
                 ("done", format!("{:.1} s", r.wall_s))
