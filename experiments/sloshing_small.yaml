@@ -11,7 +11,8 @@
 # jobs, about 2 300 CPU s). Even so this file needs about 17 400 CPU s (2.4 h on 2 cores) if the
 # projection runs last to t~ = 50: ISPH and CISPH2 cost about 7 800 s each, WCSPH to M = 3200 1 845 s
 # (measured on a loaded machine; 588 CPU s on the final WCSPH build, docs/experiments.md).
-# The 45-minute target is not met with this build's projection methods (which, for now, fail early).
+# Measured 2026-12-14 (`--jobs 2`): 2515 s wall, 3081 CPU s for the 30 jobs, inside the 45-minute target
+# only because the ISPH and CISPH2 jobs leave the tank early (docs/experiments.md).
 name: sloshing_small
 description: sway sloshing, a0 = 0.001d, ω/ω1 = 0.8, to t~ = 50, WCSPH/ISPH/CISPH2 × M = 288…7200
 case:

@@ -99,6 +99,36 @@ fn tick(v: f64) -> String {
     }
 }
 
+/// Ticks of a log axis over [lo, hi]: the powers of ten inside, with 2× and 5× between them when the axis
+/// spans fewer than four decades, and every integer multiple when it spans less than one, so that a
+/// narrow log axis (a sweep over M within one decade of s) still has labelled ticks. Plotters' own
+/// key points on a log axis are the powers of ten only.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi > lo && lo.is_finite() && hi.is_finite()) {
+        return Vec::new();
+    }
+    let decades = (hi / lo).log10();
+    let mults: &[f64] = if decades < 1.0 {
+        &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]
+    } else if decades < 4.0 {
+        &[1.0, 2.0, 5.0]
+    } else {
+        &[1.0]
+    };
+    let (k0, k1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    let mut out = Vec::new();
+    for k in k0..=k1 {
+        for &m in mults {
+            // m·10^k formatted and parsed back, so that 3·10^−3 is the double nearest 0.003
+            let v: f64 = format!("{m}e{k}").parse().expect("a number");
+            if v >= lo && v <= hi {
+                out.push(v);
+            }
+        }
+    }
+    out
+}
+
 /// A linear axis' tick that is zero up to rounding (e.g. −1.1e−16 from stepping across 0) as 0.
 fn snap_zero(v: f64, span: f64, log: bool) -> f64 {
     if !log && v.abs() < 1e-9 * span.abs() {
@@ -226,13 +256,15 @@ where
                 .map_err(err)?;
         }};
     }
+    let (lx, ly) = (
+        (x0..x1).log_scale().with_key_points(log_ticks(x0, x1)),
+        (y0..y1).log_scale().with_key_points(log_ticks(y0, y1)),
+    );
     match (plot.log_x, plot.log_y) {
         (false, false) => body!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?),
-        (true, false) => body!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1).map_err(err)?),
-        (false, true) => body!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(err)?),
-        (true, true) => {
-            body!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(err)?)
-        }
+        (true, false) => body!(builder.build_cartesian_2d(lx, y0..y1).map_err(err)?),
+        (false, true) => body!(builder.build_cartesian_2d(x0..x1, ly).map_err(err)?),
+        (true, true) => body!(builder.build_cartesian_2d(lx, ly).map_err(err)?),
     }
     root.present().map_err(err)?;
     Ok(())
@@ -1215,6 +1247,17 @@ pub fn records_from_summary(out: &Path) -> Result<Vec<JobRecord>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn log_axes_get_ticks_inside_one_decade() {
+        // s of a sloshing sweep, M = 288 … 3200 with padding: no power of ten inside, so 1…9 × 10^k
+        assert_eq!(log_ticks(0.0098, 0.05), [0.01, 0.02, 0.03, 0.04, 0.05]);
+        // two decades: 1, 2, 5
+        assert_eq!(log_ticks(0.004, 0.6), [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5]);
+        // five decades: powers of ten only
+        assert_eq!(log_ticks(1e-6, 0.5), [1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1]);
+        assert!(log_ticks(0.0, 1.0).is_empty() && log_ticks(2.0, 1.0).is_empty());
+    }
 
     #[test]
     fn ticks_at_rounding_zero_read_zero_on_linear_axes_only() {
