@@ -166,6 +166,18 @@ fn series_parquet_round_trip() {
     assert!(back.values[1][0].is_nan() && back.values[1][1..] == s.values[1][1..]);
 }
 
+/// Options of a quiet sweep into `out` on `threads` threads, nothing forced.
+fn quiet_opts(out: &Path, threads: usize) -> runner::SweepOptions {
+    runner::SweepOptions {
+        out: out.to_path_buf(),
+        threads,
+        force: false,
+        retry_failed: false,
+        quiet: true,
+        shard: None,
+    }
+}
+
 fn write_exp(dir: &Path, text: &str) -> PathBuf {
     let f = dir.join("exp.yaml");
     fs::write(&f, text).unwrap();
@@ -216,14 +228,7 @@ fn interrupted_writes_leave_nothing_half_written_and_are_cleaned() {
     fs::write(out.join("jobs").join(format!(".tmp-{}-999", e.jobs[0].id)).join("job.json"), "{trunc")
         .unwrap();
     assert!(runner::needs_run(&out, &e.jobs[0], false, false), "a temporary directory is not a result");
-    let opts = runner::SweepOptions {
-        out: out.clone(),
-        threads: 1,
-        force: false,
-        retry_failed: false,
-        quiet: true,
-        shard: None,
-    };
+    let opts = quiet_opts(&out, 1);
     let rep = runner::run_sweep(&e, &opts).unwrap();
     assert_eq!(rep.ran_ok, 1);
     let names: Vec<String> = fs::read_dir(out.join("jobs"))
@@ -310,14 +315,7 @@ fn plotting_reads_stored_results_and_runs_no_solver() {
             .replace("time: 0.05", "time: 0.45"),
     );
     let out = dir.join("res");
-    let opts = runner::SweepOptions {
-        out: out.clone(),
-        threads: 2,
-        force: false,
-        retry_failed: false,
-        quiet: true,
-        shard: None,
-    };
+    let opts = quiet_opts(&out, 2);
     runner::run_sweep(&e, &opts).unwrap();
     let runs = runner::SOLVER_RUNS.load(std::sync::atomic::Ordering::SeqCst);
     let records = figures::records_from_summary(&out).unwrap();
@@ -607,14 +605,7 @@ fn merge_recomputes_metrics_from_the_stored_series() {
     let dir = scratch("remetric");
     let e = parse(&SMALL.replace("t_end: 0.05", "t_end: 0.45"));
     let out = dir.join("res");
-    let opts = runner::SweepOptions {
-        out: out.clone(),
-        threads: 1,
-        force: false,
-        retry_failed: false,
-        quiet: true,
-        shard: None,
-    };
+    let opts = quiet_opts(&out, 1);
     runner::run_sweep(&e, &opts).unwrap();
     let id = &e.jobs[0].id;
     let written = store::read_job(&out, id).unwrap();
@@ -679,14 +670,7 @@ fn ids_survive_an_added_default_and_a_changed_default_reruns() {
 
     let dir = scratch("defaults");
     let out = dir.join("res");
-    let opts = runner::SweepOptions {
-        out: out.clone(),
-        threads: 1,
-        force: false,
-        retry_failed: false,
-        quiet: true,
-        shard: None,
-    };
+    let opts = quiet_opts(&out, 1);
     runner::run_sweep(&e, &opts).unwrap();
     assert!(!runner::needs_run(&out, job, false, false));
     let path = store::job_dir(&out, &job.id).join("job.json");
@@ -720,14 +704,7 @@ fn results_of_an_older_build_are_adopted_not_rerun() {
     let job = &e.jobs[0];
     let dir = scratch("adopt");
     let out = dir.join("res");
-    let opts = runner::SweepOptions {
-        out: out.clone(),
-        threads: 1,
-        force: false,
-        retry_failed: false,
-        quiet: true,
-        shard: None,
-    };
+    let opts = quiet_opts(&out, 1);
     runner::run_sweep(&e, &opts).unwrap();
     let written = store::read_job(&out, &job.id).unwrap();
     let series_written =
