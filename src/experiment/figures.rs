@@ -688,6 +688,31 @@ fn job_label(r: &JobRecord) -> String {
     s
 }
 
+/// Cut each failed run's curve at its first point outside the y range of the other curves and the
+/// references widened by that range's height on each side, so that the last steps of a divergence do
+/// not squash the figure. With only failed runs and no reference, nothing is cut.
+fn cut_where_failed_runs_leave_the_range(curves: &mut [Curve], failed: &[bool], references: &[Curve]) {
+    let ys = curves
+        .iter()
+        .zip(failed)
+        .filter(|(_, &f)| !f)
+        .map(|(c, _)| c)
+        .chain(references)
+        .flat_map(|c| c.points.iter().map(|p| p.1))
+        .filter(|y| y.is_finite());
+    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    if !(lo <= hi) {
+        return;
+    }
+    let span = (hi - lo).max(1e-12 * hi.abs().max(lo.abs()).max(1e-300));
+    let (lo, hi) = (lo - span, hi + span);
+    for (c, _) in curves.iter_mut().zip(failed).filter(|(_, &f)| f) {
+        if let Some(k) = c.points.iter().position(|p| !(p.1 >= lo && p.1 <= hi)) {
+            c.points.truncate(k);
+        }
+    }
+}
+
 /// Render every figure of an experiment from the results directory `out`; returns the files.
 pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> Result<Vec<PathBuf>> {
     let dir = out.join("figures");
@@ -698,20 +723,36 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
         let (fig, stem) = match spec {
             FigureSpec::TimeHistory { probe, group_by, filter, name } => {
                 let mut curves = Vec::new();
+                let mut failed_curve = Vec::new();
                 let mut references = Vec::new();
                 let mut overlays_done = false;
-                let mut sel: Vec<&&JobRecord> = ok.iter().filter(|r| matches(r, filter)).collect();
+                // failed jobs too, up to their failure: a run that diverged at t~ = 5 is a result of a
+                // time-history figure (labelled so), cut where it leaves the range of the others
+                let mut sel: Vec<&JobRecord> = records
+                    .iter()
+                    .filter(|r| {
+                        matches(r, filter)
+                            && (r.status == "ok"
+                                || store::job_dir(out, &r.id).join("series.parquet").exists())
+                    })
+                    .collect();
                 sel.sort_by_key(|r| r.index);
                 for r in &sel {
                     let series = store::read_series(&store::job_dir(out, &r.id))
                         .with_context(|| format!("figure {k}: job {}", r.id))?;
                     let Some(col) = series.column(probe) else { continue };
-                    let label = match group_by {
+                    let mut label = match group_by {
                         Some(g) => {
                             format!("{g} = {}", param(r, g).map(|v| value_text(&v)).unwrap_or_default())
                         }
                         None => job_label(r),
                     };
+                    let failed = r.status != "ok";
+                    if failed {
+                        let t = series.t_tilde.last().copied().unwrap_or(0.0);
+                        label.push_str(&format!(" (failed at t~ = {})", tick(t)));
+                    }
+                    failed_curve.push(failed);
                     curves.push(Curve {
                         label,
                         points: series.t_tilde.iter().copied().zip(col.iter().copied()).collect(),
@@ -732,6 +773,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                         overlays_done = true;
                     }
                 }
+                cut_where_failed_runs_leave_the_range(&mut curves, &failed_curve, &references);
                 curves.extend(references);
                 let time_label = sel
                     .first()
@@ -1247,6 +1289,30 @@ pub fn records_from_summary(out: &Path) -> Result<Vec<JobRecord>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn failed_runs_are_cut_where_they_leave_the_others_range() {
+        let line = |pts: &[(f64, f64)]| Curve {
+            label: String::new(),
+            points: pts.to_vec(),
+            style: Style::Line,
+            bars: Vec::new(),
+        };
+        // the finished run spans [0, 1]: the failed one may go to [−1, 2], then stops at its first point out
+        let mut curves = vec![
+            line(&[(0.0, 0.0), (1.0, 1.0)]),
+            line(&[(0.0, 0.5), (1.0, 1.9), (2.0, 2.5), (3.0, 1e9), (4.0, 0.0)]),
+        ];
+        cut_where_failed_runs_leave_the_range(&mut curves, &[false, true], &[]);
+        assert_eq!(curves[1].points, [(0.0, 0.5), (1.0, 1.9)]);
+        assert_eq!(curves[0].points.len(), 2);
+        // a reference counts like a finished run; with neither, nothing is cut
+        let mut alone = vec![line(&[(0.0, 0.0), (1.0, 1e9)])];
+        cut_where_failed_runs_leave_the_range(&mut alone, &[true], &[]);
+        assert_eq!(alone[0].points.len(), 2);
+        cut_where_failed_runs_leave_the_range(&mut alone, &[true], &[line(&[(0.0, -1.0), (1.0, 1.0)])]);
+        assert_eq!(alone[0].points, [(0.0, 0.0)]);
+    }
 
     #[test]
     fn log_axes_get_ticks_inside_one_decade() {
