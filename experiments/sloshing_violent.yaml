@@ -6,9 +6,10 @@
 # average; WCSPH's dry wall particles keep stale densities, docs/experiments.md), and the left-wall
 # run-up; free-surface and pressure snapshots over the ninth period. Summary per pressure column: peak
 # pressure, impacts, impact period (in forcing periods) and mean impact peak (docs/experiments.md).
-# Cost: long. WCSPH at its paper step (dt~ 0.000313, 433 600 steps) is about 0.9 µs per particle-step:
-# ≈ 1 700 CPU s at M = 2880 to ≈ 4 500 s at M = 8820 (see docs/experiments.md); run on a cluster or
-# pick the particle counts with a method entry's `axes`.
+# Cost: long. WCSPH at its paper step (dt~ 0.000313, 433 302 steps), measured 2026-12-14 at one thread
+# per job: 707 s at M = 2880, 967 s at 4500, 1714 s at 6480 (docs/experiments.md). The projection
+# methods of this build leave the tank within the first two periods. Run on a cluster or pick the
+# particle counts with a method entry's `axes`.
 name: sloshing_violent
 description: violent sway sloshing, a0 = 0.05 m, T = 1.5 s, 10 periods, WCSPH/ISPH/CISPH2 × M = 2880…8820
 case:
