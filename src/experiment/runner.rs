@@ -12,6 +12,7 @@ use std::sync::Mutex;
 use std::time::{Instant, SystemTime};
 
 use anyhow::{Context, Result};
+use serde_yaml::Mapping;
 
 use super::progress::Progress;
 use super::registry;
@@ -275,10 +276,23 @@ pub fn needs_run(out: &Path, job: &Job, force: bool, retry_failed: bool) -> bool
     }
 }
 
-/// Whether the stored record under a job's id was run with the job's parameters ([`Job::matches_record`]):
-/// not so when a default has changed since (the id leaves defaults out), and then the job reruns.
+/// Whether a stored record was made with this job's parameters: the same method, case, dt~ and t_end,
+/// and every resolved case and method parameter equal, where a parameter the record does not have
+/// (added to the code after it was run) counts as equal when the job holds it at its default. A record
+/// that fails this under the job's id was run with a default that has changed since (the id leaves
+/// defaults out, [`Job::canonical`]), and the job reruns.
 pub fn record_matches(job: &Job, rec: &JobRecord) -> bool {
-    job.matches_record(&rec.method, &rec.case, rec.dt_tilde, rec.t_end, &rec.case_params, &rec.method_params)
+    let same = |now: &Mapping, then: &Mapping, defaults: Option<Mapping>| {
+        let defaults = defaults.unwrap_or_default();
+        then.iter().all(|(k, v)| now.get(k) == Some(v))
+            && now.iter().all(|(k, v)| then.contains_key(k) || defaults.get(k) == Some(v))
+    };
+    job.method == rec.method
+        && job.case == rec.case
+        && job.dt_tilde == rec.dt_tilde
+        && job.t_end == rec.t_end
+        && same(&job.case_params, &rec.case_params, registry::case_defaults(&job.case))
+        && same(&job.method_params, &rec.method_params, registry::method_defaults(&job.method))
 }
 
 /// Write the manifest and the experiment file into the results directory.
@@ -337,17 +351,10 @@ pub struct RecomputeReport {
 /// build rejects) is skipped with its reason; the others go on. Not meant to run beside a sweep writing
 /// the same directory. Run [`merge`] after it to rebuild the summary.
 pub fn recompute_metrics(out: &Path) -> Result<RecomputeReport> {
-    let jobs = out.join("jobs");
-    let mut dirs: Vec<PathBuf> = match std::fs::read_dir(&jobs) {
-        Ok(entries) => entries.filter_map(|e| e.ok().map(|e| e.path())).collect(),
-        Err(_) => return Ok(RecomputeReport::default()),
-    };
-    dirs.sort();
     let mut report = RecomputeReport::default();
-    for dir in dirs {
-        let Some(id) = dir.file_name().and_then(|n| n.to_str()).map(str::to_owned) else { continue };
-        // leftovers of an interrupted write (.tmp-…, .old-…) are not jobs
-        if id.starts_with('.') || !dir.join("series.parquet").exists() {
+    for id in store::stored_job_ids(out) {
+        let dir = store::job_dir(out, &id);
+        if !dir.join("series.parquet").exists() {
             continue;
         }
         let redo = || -> Result<()> {
@@ -373,16 +380,7 @@ pub fn recompute_metrics(out: &Path) -> Result<RecomputeReport> {
 /// or case gives its jobs new ids). [`merge`] leaves them out of the summary; `run` leaves them on disk.
 pub fn jobs_not_in_plan(exp: &Experiment, out: &Path) -> Vec<String> {
     let planned: std::collections::BTreeSet<&str> = exp.jobs.iter().map(|j| j.id.as_str()).collect();
-    let mut ids: Vec<String> = std::fs::read_dir(out.join("jobs"))
-        .map(|entries| {
-            entries
-                .filter_map(|e| e.ok()?.file_name().into_string().ok())
-                .filter(|id| !id.starts_with('.') && !planned.contains(id.as_str()))
-                .collect()
-        })
-        .unwrap_or_default();
-    ids.sort();
-    ids
+    store::stored_job_ids(out).into_iter().filter(|id| !planned.contains(id.as_str())).collect()
 }
 
 /// Give stored results of an older build their job's id in today's plan: a job directory that is not in

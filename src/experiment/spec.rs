@@ -301,7 +301,7 @@ impl Job {
     /// The canonical text the id is hashed from: case, method, dt~, t_end, outputs, and the case and
     /// method parameters that differ from this build's defaults. Leaving the defaults out keeps a job's id
     /// when a later build adds a parameter whose default keeps the old behaviour; a changed default is
-    /// caught by comparing the stored record's parameters instead ([`Job::matches_record`]).
+    /// caught by comparing the stored record's parameters instead (`runner::record_matches`).
     pub fn canonical(&self) -> String {
         let mut m = Mapping::new();
         m.insert("case".into(), self.case.clone().into());
@@ -317,32 +317,6 @@ impl Job {
         m.insert("t_end".into(), self.t_end.into());
         m.insert("outputs".into(), serde_yaml::to_value(&self.outputs).expect("outputs serialise"));
         canonical_text(&Value::Mapping(m))
-    }
-
-    /// Whether a stored record was made with this job's parameters: the same method, case, dt~ and t_end,
-    /// and every resolved case and method parameter equal, where a parameter the record does not have
-    /// (added to the code after it was run) counts as equal when the job holds it at its default. A
-    /// record that fails this under the job's id was run with a default that has changed since.
-    pub fn matches_record(
-        &self,
-        method: &str,
-        case: &str,
-        dt_tilde: f64,
-        t_end: f64,
-        case_params: &Mapping,
-        method_params: &Mapping,
-    ) -> bool {
-        let same = |now: &Mapping, then: &Mapping, defaults: Option<Mapping>| {
-            let defaults = defaults.unwrap_or_default();
-            then.iter().all(|(k, v)| now.get(k) == Some(v))
-                && now.iter().all(|(k, v)| then.contains_key(k) || defaults.get(k) == Some(v))
-        };
-        self.method == method
-            && self.case == case
-            && self.dt_tilde == dt_tilde
-            && self.t_end == t_end
-            && same(&self.case_params, case_params, registry::case_defaults(&self.case))
-            && same(&self.method_params, method_params, registry::method_defaults(&self.method))
     }
 
     /// Number of steps: round(t_end / dt~) (1 for a case without a time loop).

@@ -289,6 +289,21 @@ pub fn clean_leftovers_of<'a>(out: &Path, ids: impl IntoIterator<Item = &'a str>
     })
 }
 
+/// Ids of the job directories in `out/jobs/`, sorted; the leftovers of interrupted writes (`.tmp-…`,
+/// `.old-…`) are not jobs.
+pub fn stored_job_ids(out: &Path) -> Vec<String> {
+    let mut ids: Vec<String> = fs::read_dir(out.join("jobs"))
+        .map(|rd| {
+            rd.flatten()
+                .filter_map(|e| e.file_name().into_string().ok())
+                .filter(|id| !id.starts_with('.'))
+                .collect()
+        })
+        .unwrap_or_default();
+    ids.sort();
+    ids
+}
+
 /// Remove `jobs/.tmp-X` and `jobs/.old-X` where `pick(X)` says so.
 fn clean_matching(out: &Path, pick: impl Fn(&str) -> bool) -> Result<usize> {
     let jobs = out.join("jobs");

@@ -730,17 +730,19 @@ impl Projection {
             } else {
                 self.ma_include.iter_mut().zip(self.surface_wall.iter_mut()).enumerate().for_each(set);
             }
-            if absent {
+            // what the rows read: no surface wall under `absent`; a dummy only under `dummy_rows:
+            // extrapolated`, and only when its wall is read
+            let dummies = self.params.dummy_rows == DummyRows::Extrapolated;
+            if absent || dummies {
+                let read_wall = |w: usize| !(absent && self.surface_wall[w]);
                 for i in 0..n {
-                    self.include[i] = p.kind[i] != Kind::Dummy && !self.surface_wall[i];
-                }
-            }
-            if self.params.dummy_rows == DummyRows::Extrapolated {
-                for i in 0..n {
-                    if p.kind[i] == Kind::Dummy {
-                        let w = self.nearest_wall[i];
-                        self.include[i] = w != u32::MAX && self.include[w as usize];
-                    }
+                    self.include[i] = match p.kind[i] {
+                        Kind::Dummy => {
+                            let w = self.nearest_wall[i];
+                            dummies && w != u32::MAX && read_wall(w as usize)
+                        }
+                        _ => read_wall(i),
+                    };
                 }
             }
         }
