@@ -90,6 +90,7 @@ fn main() -> anyhow::Result<()> {
         neighbours: &sys.nbrs,
         previous: &history,
         before_previous: &history,
+        walls_fill: None,
     };
     let gaps: Vec<f64> = (0..n).map(|i| largest_gap_deg(&sys, i)).collect();
     let root = BitMapBackend::new(&out, (1600, 850)).into_drawing_area();

@@ -23,10 +23,11 @@ methods:
   - {name: wcsph, axes: {particles: [288, 450, 800, 1250, 1800, 3200]}}
   - {name: isph, params: {alpha: 0.0}}
   - {name: cisph2, params: {alpha: 0.0}}
-  # ISPH_R with the corrected gradient and the dry walls above the water taken out of the rows (not in the
-  # paper): with the defaults it leaves the tank like ISPH and CISPH2, with these it runs every M to
-  # t~ = 50 (experiments/sloshing_small_isph_r.yaml, docs/experiments.md)
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent}}
+  # ISPH_R with the corrected gradient, the wall particles at and above the water level at p = 0 and out of
+  # the rows, and out of the free-surface census (none of it in the paper): with the defaults it leaves the
+  # tank like ISPH and CISPH2; with these it runs M = 288 … 5000 to t~ = 50 and its wall column follows
+  # theory as closely as the interior (docs/experiments.md, "The wall at the water level")
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann}}
 axes:
   particles: [288, 450, 800, 1250, 1800, 3200, 5000, 7200]
 outputs:

@@ -1,15 +1,17 @@
 # Small-amplitude sway sloshing (docs/method.md §12.4) with ISPH_R in the configuration that runs it to
-# t~ = 50 (measured 2026-12-13, docs/experiments.md): α = 0, the corrected difference gradient
-# (`pressure_gradient: corrected`) and the dry wall particles above the water taken out of every row
-# (`surface_walls: absent`), both not in the paper. With the defaults ISPH_R and CISPH2 leave the tank
-# (the still tank's contact-line climb). The paper's ISPH_R time step, dt~ = 0.008.
+# t~ = 50 (measured 2026-12-14, docs/experiments.md, "The wall at the water level"): α = 0, the corrected
+# difference gradient (`pressure_gradient: corrected`), the wet wall particles with no fluid above them at
+# p = 0 (`wall_surface: above_fluid`) and out of every row (`surface_walls: absent`), and out of the
+# free-surface census (`fs_wall_directions: neumann`), none of it in the paper. With the defaults ISPH_R
+# and CISPH2 leave the tank (the still tank's contact-line climb). The paper's ISPH_R time step,
+# dt~ = 0.008. 1 thread per job: 22, 27, 44, 89, 163 s CPU at M = 288 … 1800.
 name: sloshing_small_isph_r
-description: sway sloshing, ISPH_R with corrected gradient and absent surface walls, M = 288…3200
+description: sway sloshing, ISPH_R (corrected gradient, walls at the water level at p = 0 and out of rows and census), M = 288…3200
 case:
   name: sloshing_small
   params: {a0_over_d: 0.001, omega_ratio: 0.8, duration: 50.0}
 methods:
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent}}
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann}}
 axes:
   particles: [288, 450, 800, 1250, 1800, 3200]
 outputs:

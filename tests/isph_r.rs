@@ -161,3 +161,43 @@ fn swaying_frame_with_zero_amplitude_stays_at_rest() {
     assert!(disp < 1e-6 * s, "a fluid particle moved {} s", disp / s);
     assert!(eta_max < 1e-9, "|η|/d reached {eta_max}");
 }
+
+/// Small sloshing (§12.4), ISPH_R at M = 288 to t~ = 20: the wall column follows linear theory as closely as
+/// the quarter column once the wall particles at and above the water level carry p = 0 (`wall_surface:
+/// above_fluid`) and are left out of the free-surface census (`fs_wall_directions: neumann`). With the
+/// density rule the wall particle at y = d (ρ*/ρ0 = 0.94) keeps a Neumann row and extrapolates a pressure
+/// into the corner, the top particle next to the wall is not flagged, and the wall column sinks.
+/// Measured 2026-12-14 (E_rη of the case's metrics, wall / quarter column): new rule 1.52e-4 / 1.23e-4,
+/// density + all (the earlier configuration) 2.43e-3 / 4.1e-4. Bounds: the wall within 1.5× the interior
+/// and below the paper's headline level 10^−3.4 for the new rule; the earlier one at least 3× the interior.
+#[test]
+fn sloshing_wall_column_follows_theory_with_the_water_level_wall_at_zero() {
+    use isphr::cases::sloshing::{SloshingSmall, SloshingSmallParams};
+    let case = SloshingSmall {
+        params: SloshingSmallParams {
+            particles: 288,
+            duration: 20.0,
+            wall_offset: WallOffset::OnWall,
+            ..Default::default()
+        },
+    };
+    let setup = case.setup().unwrap();
+    let errors = |extra: &str| {
+        let yaml = format!("{{alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, {extra}}}");
+        let params: IsphRParams = serde_yaml::from_str(&yaml).unwrap();
+        let (_, out) = run_case(&setup, &mut IsphR::new(params), 0.008, 20.0, 1, 1);
+        assert!(out.error.is_none(), "{extra}: {:?}", out.error);
+        let m = case.metrics(&out.series);
+        let get = |k: &str| m.iter().find(|x| x.0 == k).unwrap().1;
+        (get("e_r_eta"), get("e_r_eta_quarter"))
+    };
+    let (wall, quarter) = errors("wall_surface: above_fluid, fs_wall_directions: neumann");
+    let (wall0, quarter0) = errors("wall_surface: density, fs_wall_directions: all");
+    eprintln!(
+        "sloshing ISPH_R M = 288 to t~ = 20, E_rη wall / quarter: above_fluid + neumann {wall:.3e} / {quarter:.3e}, \
+         density + all {wall0:.3e} / {quarter0:.3e}"
+    );
+    assert!(wall <= 1.5 * quarter, "the wall column does not follow theory: {wall} against {quarter}");
+    assert!(wall < 10f64.powf(-3.4), "E_rη = {wall}");
+    assert!(wall0 >= 3.0 * quarter0, "the earlier rule no longer shows the sinking wall column");
+}

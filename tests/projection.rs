@@ -184,16 +184,19 @@ fn still_tank_stays_at_rest() {
 
 /// §9 on the still tank: after the first step only the top row is flagged. The reconstructed rules lose
 /// the top-left corner particle when the side walls rise above the surface (free_surface.rs notes), so the
-/// count is nx − 1 of the nx top-row particles.
+/// count is nx − 1 of the nx top-row particles; with the walls above the water left out of the census
+/// (`wall_surface: above_fluid`, `fs_wall_directions: neumann`) it is all nx.
 #[test]
 fn free_surface_still_tank_flags_only_the_top_row() {
     let case = still_tank(800);
     let setup = case.setup().unwrap();
     let s = setup.s;
     let nx = (case.params.width / s).round() as usize;
-    for mode in ["zheng2012", "density_only"] {
+    let census = "wall_surface: above_fluid, fs_wall_directions: neumann";
+    for (mode, extra) in [("zheng2012", ""), ("density_only", ""), ("zheng2012", census)] {
         let params: ProjectionParams =
-            serde_yaml::from_str(&format!("{{fs_mode: {mode}, alpha: 0.0}}")).expect("parameters parse");
+            serde_yaml::from_str(&format!("{{fs_mode: {mode}, alpha: 0.0, {extra}}}"))
+                .expect("parameters parse");
         let mut m = Projection::cisph2(params);
         let (sys, out) = run_case(&setup, &mut m, 0.002, 0.2, 10, 2);
         assert!(out.error.is_none());
@@ -204,10 +207,13 @@ fn free_surface_still_tank_flags_only_the_top_row() {
         let other =
             (0..p.len()).filter(|&i| p.free_surface[i] && (p.pos[i][1] - top).abs() >= 0.5 * s).count();
         eprintln!(
-            "still tank free surface {mode}: {in_top} of {nx} top-row particles flagged, {other} elsewhere"
+            "still tank free surface {mode} {extra}: {in_top} of {nx} top-row particles flagged, {other} elsewhere"
         );
         assert_eq!(other, 0, "{mode}: particles below the top row flagged");
         assert!(in_top >= nx - 2, "{mode}: top row lost");
+        if !extra.is_empty() {
+            assert_eq!(in_top, nx, "{extra}: a top-row particle next to a wall is not flagged");
+        }
     }
 }
 

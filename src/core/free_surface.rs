@@ -108,6 +108,10 @@ pub struct FsInput<'a> {
     pub previous: &'a [bool],
     /// Flags of the step before (n − 2); used when `candidate_history_steps` = 2.
     pub before_previous: &'a [bool],
+    /// Which wall and dummy particles fill their direction in NumB and NumC (`None`: all of them, as
+    /// [`FsDirectionKinds`] says). The caller marks the walls that stand for the fluid's container
+    /// below the surface; a wall above the water (air, as far as the surface is concerned) is left out.
+    pub walls_fill: Option<&'a [bool]>,
 }
 
 /// Relative tolerance under which a direction is taken to lie exactly on a partition boundary
@@ -184,10 +188,11 @@ fn census(params: &FsParams, inp: &FsInput, i: usize) -> Census {
         c.inner_fluid_neighbour |= inp.kind[j] == Kind::Fluid && !inp.previous[j];
         let (q, s) = direction_bits(inp.pos[j][0] - pi[0], inp.pos[j][1] - pi[1]);
         let fluid = inp.kind[j] == Kind::Fluid;
-        if fluid || !b_fluid_only {
+        let fills = fluid || inp.walls_fill.is_none_or(|m| m[j]);
+        if fluid || (!b_fluid_only && fills) {
             qb |= q;
         }
-        if fluid || !c_fluid_only {
+        if fluid || (!c_fluid_only && fills) {
             sb |= s;
         }
     }
@@ -340,6 +345,7 @@ mod tests {
         kind: Vec<Kind>,
         rho_ratio: Vec<f64>,
         nl: NeighbourList,
+        walls_fill: Option<Vec<bool>>,
     }
 
     impl Scene {
@@ -369,7 +375,7 @@ mod tests {
                     s * s * (own + others)
                 })
                 .collect();
-            Self { pos, kind, rho_ratio, nl }
+            Self { pos, kind, rho_ratio, nl, walls_fill: None }
         }
 
         fn input<'a>(&'a self, h: &'a FsHistory) -> FsInput<'a> {
@@ -380,6 +386,7 @@ mod tests {
                 neighbours: &self.nl,
                 previous: &h.previous,
                 before_previous: &h.before_previous,
+                walls_fill: self.walls_fill.as_deref(),
             }
         }
 
@@ -567,6 +574,44 @@ mod tests {
             eprintln!("{kinds:?}: {counts:?}\n  {}", pic.join("\n  "));
             assert_eq!(pic[0], "#".repeat(nx));
             assert!(pic[1..].iter().all(|r| r == &format!("#{}#", ".".repeat(nx - 2))), "{kinds:?}");
+        }
+    }
+
+    #[test]
+    fn walls_above_the_water_left_out_of_the_census_keep_both_top_corners() {
+        // The same tank, with the walls and dummies that have no fluid higher than themselves (the wall
+        // above the water, y ≥ d) marked as not filling their direction, as the projection methods do under
+        // `fs_wall_directions: neumann` with `wall_surface: above_fluid`: the top particle next to each
+        // wall then has an empty upward sector and (d) flags it; the walls below the surface still fill
+        // the sideways sectors, so nothing creeps down the walls. Also with the fluid lowered by
+        // 1e-6 s, as at the predicted positions r*, where the wall at y = d leaves the exact 135°.
+        let (nx, ny, s) = (20, 12, 0.05);
+        for drop in [0.0, 1e-6 * s] {
+            let (mut scene, cell) = still_tank(nx, ny, s, 4, None);
+            let top_fluid = (ny as f64 - 0.5) * s;
+            let mask = (0..scene.pos.len())
+                .map(|i| scene.kind[i] == Kind::Fluid || scene.pos[i][1] < top_fluid)
+                .collect();
+            for (p, c) in scene.pos.iter_mut().zip(&cell) {
+                if c.is_some() {
+                    p[1] -= drop;
+                }
+            }
+            let init = top_row_flags(&scene, &cell, ny);
+            let (flags, _) = scene.iterate(&FsParams::default(), &init, 10);
+            assert_eq!(
+                picture(&flags, &cell, nx, ny, 3)[0],
+                ".".to_string() + &"#".repeat(nx - 1),
+                "no mask"
+            );
+            scene.walls_fill = Some(mask);
+            let (flags, counts) = scene.iterate(&FsParams::default(), &init, 10);
+            let pic = picture(&flags, &cell, nx, ny, 4);
+            eprintln!(
+                "walls above the water left out, fluid lowered {drop:e}: {counts:?}\n  {}",
+                pic.join("\n  ")
+            );
+            assert_eq!(pic, vec!["#".repeat(nx), ".".repeat(nx), ".".repeat(nx), ".".repeat(nx)]);
         }
     }
 

@@ -162,6 +162,18 @@ pub enum Cisph1GradientParam {
     Plain,
 }
 
+/// Which wall and dummy particles fill their direction in the free-surface census (`fs_wall_directions`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FsWallDirections {
+    /// Every wall and dummy particle in the support.
+    All,
+    /// Only the wall particles with a Neumann row (wet and below the surface) and the dummies of those
+    /// walls: the wall above the water is air to the census, so the top fluid particle next to a wall
+    /// has an empty upward sector like any other surface particle.
+    Neumann,
+}
+
 /// Wall particles that take p = 0 as part of the free surface (`wall_surface`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -253,6 +265,10 @@ pub struct ProjectionParams {
     pub wall_surface: WallSurface,
     /// What the `wall_surface` walls are to the other rows: zero (default: known p = 0) or absent [C].
     pub surface_walls: SurfaceWalls,
+    /// Which wall and dummy particles fill a direction in the free-surface census (NumB, NumC of §9):
+    /// all of them, or only the walls that carry a Neumann row (wet, not `wall_surface`) and their
+    /// dummies [C, not in the paper].
+    pub fs_wall_directions: FsWallDirections,
     /// Whether the rows read the dummy particles: none (default, §8.1) or extrapolated (§8.3's dummy
     /// pressure in terms of the wall unknown) [C, not in the paper].
     pub dummy_rows: DummyRows,
@@ -296,6 +312,7 @@ impl Default for ProjectionParams {
             velocity_wall_condition: true,
             wall_surface: WallSurface::Density,
             surface_walls: SurfaceWalls::Zero,
+            fs_wall_directions: FsWallDirections::All,
             dummy_rows: DummyRows::None,
             shifting: Shifting::None,
             shifting_a: 2.0,
@@ -449,6 +466,8 @@ pub struct Projection {
     ma_include: Vec<bool>,
     grad_include: Vec<bool>,
     surface_wall: Vec<bool>,
+    /// Which particles fill a direction in the free-surface census (`fs_wall_directions: neumann`).
+    fs_walls_fill: Vec<bool>,
     fs_cur: Vec<bool>,
     fs_hist: FsHistory,
     col_of: Vec<u32>,
@@ -492,6 +511,7 @@ impl Projection {
             ma_include: Vec::new(),
             grad_include: Vec::new(),
             surface_wall: Vec::new(),
+            fs_walls_fill: Vec::new(),
             fs_cur: Vec::new(),
             fs_hist: FsHistory::default(),
             col_of: Vec::new(),
@@ -747,6 +767,22 @@ impl Projection {
             }
         }
         // (3) free surface at r*
+        let neumann_walls = self.params.fs_wall_directions == FsWallDirections::Neumann;
+        if neumann_walls {
+            let kind = &sys.particles.kind;
+            for i in 0..n {
+                if kind[i] == Kind::Wall {
+                    // wet and not a surface wall: the Neumann rows
+                    self.fs_walls_fill[i] = self.ma_include[i] && !self.surface_wall[i];
+                }
+            }
+            for i in 0..n {
+                if kind[i] == Kind::Dummy {
+                    let w = self.nearest_wall[i];
+                    self.fs_walls_fill[i] = w != u32::MAX && self.fs_walls_fill[w as usize];
+                }
+            }
+        }
         let fs_counts = {
             let input = FsInput {
                 pos: &sys.particles.pos,
@@ -755,6 +791,7 @@ impl Projection {
                 neighbours: &sys.nbrs,
                 previous: &self.fs_hist.previous,
                 before_previous: &self.fs_hist.before_previous,
+                walls_fill: neumann_walls.then_some(&self.fs_walls_fill[..]),
             };
             detect_free_surface(&self.params.fs_params(), &input, &mut self.fs_cur, sys.threads > 1)
         };
@@ -1286,6 +1323,7 @@ impl Method for Projection {
         self.ma_include = vec![false; n];
         self.grad_include = vec![true; n];
         self.surface_wall = vec![false; n];
+        self.fs_walls_fill = vec![true; n];
         self.col_of = vec![u32::MAX; n];
         self.is_unknown = vec![false; n];
         self.unknowns = Vec::with_capacity(n);

@@ -1,0 +1,112 @@
+//! Any case with any method, step by step, printing the solver's work, the largest fluid speed and
+//! acceleration and where they are, the free-surface count and how it changed, and the pressure range:
+//! `cargo run --release --example trace -- CASE 'CASE_YAML' METHOD 'METHOD_YAML' DT_TILDE STEPS EVERY`,
+//! e.g. `trace sloshing_small '{particles: 800}' cisph2 '{alpha: 0.0}' 0.002 3000 50`.
+//! A line is printed every EVERY steps, at every step whose largest acceleration exceeds ACCEL (env,
+//! in g; default 1) and at the failing step.
+use isphr::core::particles::Kind;
+use isphr::experiment::registry;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let arg = |i: usize, d: &str| a.get(i).cloned().unwrap_or_else(|| d.to_string());
+    let case_name = arg(1, "sloshing_small");
+    let mut case_params: serde_yaml::Mapping = serde_yaml::from_str(&arg(2, "{}")).unwrap();
+    let name = arg(3, "cisph2");
+    // the wall layout each method prefers, as the runner picks it
+    if registry::case_defaults(&case_name).is_some_and(|d| d.contains_key("wall_offset"))
+        && !case_params.contains_key("wall_offset")
+    {
+        case_params.insert("wall_offset".into(), isphr::methods::default_wall_offset(&name).into());
+    }
+    let params: serde_yaml::Mapping = serde_yaml::from_str(&arg(4, "{}")).unwrap();
+    let dt_tilde: f64 = arg(5, "0.002").parse().unwrap();
+    let nsteps: u64 = arg(6, "1000").parse().unwrap();
+    let every: u64 = arg(7, "50").parse().unwrap();
+    let accel_g: f64 = std::env::var("ACCEL").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+    let case =
+        registry::make_case(&case_name, &registry::resolve_case(&case_name, &case_params).unwrap()).unwrap();
+    let mut m = registry::make_method(&name, &registry::resolve_method(&name, &params).unwrap()).unwrap();
+    let setup = case.setup().unwrap();
+    let mut sys = setup.system(1);
+    m.prepare(&mut sys).unwrap();
+    let dt = dt_tilde * setup.physics.t_ref();
+    let g = setup.physics.g;
+    let mut prev_vel = sys.particles.vel.clone();
+    let mut prev_fs = sys.particles.free_surface.clone();
+    for k in 1..=nsteps {
+        sys.step = k;
+        prev_vel.copy_from_slice(&sys.particles.vel);
+        prev_fs.copy_from_slice(&sys.particles.free_surface);
+        let r = m.step(&mut sys, dt);
+        sys.t = k as f64 * dt;
+        let p = &sys.particles;
+        let (mut umax, mut iu, mut amax, mut ia) = (0.0, 0, 0.0, 0);
+        let (mut pmax, mut pmin) = (f64::MIN, f64::MAX);
+        let (mut on, mut off) = (0, 0);
+        for i in 0..p.len() {
+            if p.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let v = p.vel[i][0].hypot(p.vel[i][1]);
+            if v > umax {
+                (umax, iu) = (v, i);
+            }
+            let acc = (p.vel[i][0] - prev_vel[i][0]).hypot(p.vel[i][1] - prev_vel[i][1]) / dt / g;
+            if acc > amax {
+                (amax, ia) = (acc, i);
+            }
+            pmax = pmax.max(p.p[i]);
+            pmin = pmin.min(p.p[i]);
+            match (prev_fs[i], p.free_surface[i]) {
+                (false, true) => on += 1,
+                (true, false) => off += 1,
+                _ => {}
+            }
+        }
+        let fs = (0..p.len()).filter(|&i| p.kind[i] == Kind::Fluid && p.free_surface[i]).count();
+        if k % every == 0 || r.is_err() || amax > accel_g {
+            let s = r.as_ref().map(|x| (x.solver_iterations, x.residual)).map_err(|e| e.to_string());
+            let rgd = 1000.0 * g * setup.physics.l_ref;
+            println!(
+                "step {k} t~ {:.3}: {s:?} fs {fs} (+{on} −{off}) | max|u| {umax:.3e} at {iu} ({:.4}, {:.4}) fs {} \
+                 | max|du/dt|/g {amax:.3e} at {ia} ({:.4}, {:.4}) fs {} | p/ρgL [{:.3}, {:.3}]",
+                sys.t_tilde(),
+                p.pos[iu][0],
+                p.pos[iu][1],
+                p.free_surface[iu],
+                p.pos[ia][0],
+                p.pos[ia][1],
+                p.free_surface[ia],
+                pmin / rgd,
+                pmax / rgd,
+            );
+        }
+        if let Some(w) = std::env::var("WATCH").ok().and_then(|v| v.parse::<usize>().ok()) {
+            if k == 1 {
+                let rho0 = 1000.0;
+                println!(
+                    "particle {w} at {:?} ρ*/ρ0 {:.4} fs {}",
+                    p.pos[w],
+                    p.rho[w] / rho0,
+                    p.free_surface[w]
+                );
+                for &j in sys.nbrs.of(w) {
+                    let j = j as usize;
+                    let (dx, dy) = (p.pos[j][0] - p.pos[w][0], p.pos[j][1] - p.pos[w][1]);
+                    let wet = sys.nbrs.of(j).iter().any(|&q| p.kind[q as usize] == Kind::Fluid);
+                    println!(
+                        "  {j} {:?} angle {:.1}° r/s {:.2} ρ*/ρ0 {:.4} wet {wet}",
+                        p.kind[j],
+                        dy.atan2(dx).to_degrees(),
+                        dx.hypot(dy) / setup.s,
+                        p.rho[j] / rho0
+                    );
+                }
+            }
+        }
+        if r.is_err() {
+            break;
+        }
+    }
+}
