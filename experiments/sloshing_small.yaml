@@ -12,7 +12,9 @@
 # projection runs last to t~ = 50: ISPH and CISPH2 cost about 7 800 s each, WCSPH to M = 3200 1 845 s
 # (measured on a loaded machine; 588 CPU s on the final WCSPH build, docs/experiments.md).
 # Measured 2026-12-14 (`--jobs 2`): 2515 s wall, 3081 CPU s for the 30 jobs, inside the 45-minute target
-# only because the ISPH and CISPH2 jobs leave the tank early (docs/experiments.md).
+# only because the ISPH and CISPH2 jobs leave the tank early (docs/experiments.md). The ISPH_R jobs with
+# the wall rules and θ = 2 of session 6 cost 1864 CPU s for the eight (about 1200 before), so the sweep is
+# now about 3700 CPU s: about 31 min on 2 cores if the jobs pack well (not measured as a whole).
 name: sloshing_small
 description: sway sloshing, a0 = 0.001d, ω/ω1 = 0.8, to t~ = 50, WCSPH/ISPH/CISPH2 × M = 288…7200
 case:
@@ -24,10 +26,11 @@ methods:
   - {name: isph, params: {alpha: 0.0}}
   - {name: cisph2, params: {alpha: 0.0}}
   # ISPH_R with the corrected gradient, the wall particles at and above the water level at p = 0 and out of
-  # the rows, and out of the free-surface census (none of it in the paper): with the defaults it leaves the
-  # tank like ISPH and CISPH2; with these it runs M = 288 … 5000 to t~ = 50 and its wall column follows
-  # theory as closely as the interior (docs/experiments.md, "The wall at the water level")
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann}}
+  # the rows and of the free-surface census, and θ = 2 (none of it in the paper): with the defaults it leaves
+  # the tank like ISPH and CISPH2; with these it runs M = 288 … 5000 to t~ = 50 (7200 fails at t~ = 45) and
+  # its wall column follows theory as closely as the interior (docs/experiments.md, "The wall at the water
+  # level")
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0}}
 axes:
   particles: [288, 450, 800, 1250, 1800, 3200, 5000, 7200]
 outputs:

@@ -18,7 +18,7 @@ methods:
   - wcsph
   - {name: isph, params: {alpha: 0.0}}
   - {name: cisph2, params: {alpha: 0.0}}
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann}}
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0}}
 axes:
   particles: [288, 450, 800, 1250, 1800, 3200, 5000, 7200]
 outputs:

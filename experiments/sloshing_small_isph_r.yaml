@@ -2,16 +2,17 @@
 # t~ = 50 (measured 2026-12-14, docs/experiments.md, "The wall at the water level"): α = 0, the corrected
 # difference gradient (`pressure_gradient: corrected`), the wet wall particles with no fluid above them at
 # p = 0 (`wall_surface: above_fluid`) and out of every row (`surface_walls: absent`), and out of the
-# free-surface census (`fs_wall_directions: neumann`), none of it in the paper. With the defaults ISPH_R
-# and CISPH2 leave the tank (the still tank's contact-line climb). The paper's ISPH_R time step,
-# dt~ = 0.008. 1 thread per job: 22, 27, 44, 89, 163 s CPU at M = 288 … 1800.
+# free-surface census (`fs_wall_directions: neumann`), and the particle-scale stabilisation θ = 2, none of
+# it in the paper. With the defaults ISPH_R and CISPH2 leave the tank (the still tank's contact-line climb).
+# The paper's ISPH_R time step, dt~ = 0.008. 1 thread per job: 28, 43, 77, 120, 166, 294 s CPU at
+# M = 288 … 3200 (E_rη 2.9e-4 … 1.4e-4 … 2.9e-4).
 name: sloshing_small_isph_r
 description: sway sloshing, ISPH_R (corrected gradient, walls at the water level at p = 0 and out of rows and census), M = 288…3200
 case:
   name: sloshing_small
   params: {a0_over_d: 0.001, omega_ratio: 0.8, duration: 50.0}
 methods:
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann}}
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0}}
 axes:
   particles: [288, 450, 800, 1250, 1800, 3200]
 outputs:
