@@ -14,9 +14,8 @@ fn main() {
     let mut case_params: serde_yaml::Mapping = serde_yaml::from_str(&arg(2, "{}")).unwrap();
     let name = arg(3, "cisph2");
     // the wall layout each method prefers, as the runner picks it
-    if registry::case_defaults(&case_name).is_some_and(|d| d.contains_key("wall_offset"))
-        && !case_params.contains_key("wall_offset")
-    {
+    let auto = case_params.get("wall_offset").is_none_or(|v| v.as_str() == Some("auto"));
+    if registry::case_defaults(&case_name).is_some_and(|d| d.contains_key("wall_offset")) && auto {
         case_params.insert("wall_offset".into(), isphr::methods::default_wall_offset(&name).into());
     }
     let params: serde_yaml::Mapping = serde_yaml::from_str(&arg(4, "{}")).unwrap();
@@ -38,8 +37,11 @@ fn main() {
         sys.step = k;
         prev_vel.copy_from_slice(&sys.particles.vel);
         prev_fs.copy_from_slice(&sys.particles.free_surface);
-        let r = m.step(&mut sys, dt);
-        sys.t = k as f64 * dt;
+        // as the runner's time loop: a step that leaves particles outside the tank (or non-finite) fails
+        let r = m.step(&mut sys, dt).and_then(|info| {
+            sys.t = k as f64 * dt;
+            sys.check(m.checks_density()).map(|_| info)
+        });
         let p = &sys.particles;
         let (mut umax, mut iu, mut amax, mut ia) = (0.0, 0, 0.0, 0);
         let (mut pmax, mut pmin) = (f64::MIN, f64::MAX);
@@ -67,7 +69,7 @@ fn main() {
         let fs = (0..p.len()).filter(|&i| p.kind[i] == Kind::Fluid && p.free_surface[i]).count();
         if k % every == 0 || r.is_err() || amax > accel_g {
             let s = r.as_ref().map(|x| (x.solver_iterations, x.residual)).map_err(|e| e.to_string());
-            let rgd = 1000.0 * g * setup.physics.l_ref;
+            let rgd = setup.physics.rho0 * g * setup.physics.l_ref;
             println!(
                 "step {k} t~ {:.3}: {s:?} fs {fs} (+{on} −{off}) | max|u| {umax:.3e} at {iu} ({:.4}, {:.4}) fs {} \
                  | max|du/dt|/g {amax:.3e} at {ia} ({:.4}, {:.4}) fs {} | p/ρgL [{:.3}, {:.3}]",
@@ -84,7 +86,7 @@ fn main() {
         }
         if let Some(w) = std::env::var("WATCH").ok().and_then(|v| v.parse::<usize>().ok()) {
             if k == 1 {
-                let rho0 = 1000.0;
+                let rho0 = setup.physics.rho0;
                 println!(
                     "particle {w} at {:?} ρ*/ρ0 {:.4} fs {}",
                     p.pos[w],

@@ -7,13 +7,16 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
+use isphr::cases::sloshing::{SloshingSmall, SloshingSmallParams};
 use isphr::cases::tank::WallOffset;
 use isphr::cases::Case;
 use isphr::core::kernel::CubicSpline;
 use isphr::core::method::Method;
 use isphr::core::system::System;
-use isphr::methods::isph_r::{IsphR, IsphRParams};
-use isphr::methods::projection::{Projection, ProjectionParams, Shifting};
+use isphr::methods::isph_r::{IsphR, IsphRParams, RankineParams};
+use isphr::methods::projection::{
+    FsWallDirections, PressureGradient, Projection, ProjectionParams, Shifting, SurfaceWalls, WallSurface,
+};
 use isphr::methods::wcsph::{Wcsph, WcsphParams};
 
 struct Counting;
@@ -70,8 +73,19 @@ fn wcsph_steps_allocate_nothing_once_warm() {
 /// Warm projection steps (BiCGSTAB + ILU(0), the default solver) of `method` on the closed-tank dam break
 /// allocate nothing. Serial, as the WCSPH test: the parallel loops only split the same work over rayon.
 fn projection_steps_allocate_nothing(method: &mut dyn Method, dt_tilde: f64, warm: usize, steps: usize) {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let case = DamBreak { params: DamBreakParams { particles: 800, top_wall: true, ..Default::default() } };
+    steps_on_case_allocate_nothing(method, &case, dt_tilde, warm, steps);
+}
+
+/// The same on any case.
+fn steps_on_case_allocate_nothing(
+    method: &mut dyn Method,
+    case: &dyn Case,
+    dt_tilde: f64,
+    warm: usize,
+    steps: usize,
+) {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let setup = case.setup().unwrap();
     let mut sys = setup.system(1);
     method.prepare(&mut sys).unwrap();
@@ -107,4 +121,21 @@ fn isph_r_steps_allocate_nothing_once_warm() {
         ..Default::default()
     };
     projection_steps_allocate_nothing(&mut IsphR::new(params), 0.008, 40, 40);
+    // the small sloshing's configuration, on its case (on the closed dam break the `above_fluid` walls
+    // change as the water runs up, and the matrix still reaches new sizes after 80 steps)
+    let params = IsphRParams {
+        projection: ProjectionParams {
+            alpha: 0.0,
+            pressure_gradient: PressureGradient::Corrected,
+            wall_surface: WallSurface::AboveFluid,
+            surface_walls: SurfaceWalls::Absent,
+            fs_wall_directions: FsWallDirections::Neumann,
+            ..Default::default()
+        },
+        rankine: RankineParams { stabilisation: 2.0, ..Default::default() },
+    };
+    let case = SloshingSmall {
+        params: SloshingSmallParams { particles: 288, wall_offset: WallOffset::OnWall, ..Default::default() },
+    };
+    steps_on_case_allocate_nothing(&mut IsphR::new(params), &case, 0.008, 40, 40);
 }

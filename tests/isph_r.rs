@@ -166,10 +166,12 @@ fn swaying_frame_with_zero_amplitude_stays_at_rest() {
 /// the quarter column once the wall particles at and above the water level carry p = 0 (`wall_surface:
 /// above_fluid`) and are left out of the free-surface census (`fs_wall_directions: neumann`). With the
 /// density rule the wall particle at y = d (ρ*/ρ0 = 0.94) keeps a Neumann row and extrapolates a pressure
-/// into the corner, the top particle next to the wall is not flagged, and the wall column sinks.
-/// Measured 2026-12-14 (E_rη of the case's metrics, wall / quarter column): new rule 1.52e-4 / 1.23e-4,
-/// density + all (the earlier configuration) 2.43e-3 / 4.1e-4. Bounds: the wall within 1.5× the interior
-/// and below the paper's headline level 10^−3.4 for the new rule; the earlier one at least 3× the interior.
+/// into the corner; with either rule but the full census the top particle next to the wall is not
+/// flagged. Measured 2026-12-14 (E_rη of the case's metrics, wall / quarter column): above_fluid + neumann
+/// 1.52e-4 / 1.23e-4, above_fluid + all 9.47e-4 / 2.40e-4, density + all (the earlier configuration)
+/// 2.43e-3 / 4.1e-4. Bounds: for the new rules the wall within 1.5× the interior and below the paper's
+/// headline level 10^−3.4; each of the other two at least 3× its interior (this pins the earlier
+/// behaviour on purpose: it is what the new rules are measured against).
 #[test]
 fn sloshing_wall_column_follows_theory_with_the_water_level_wall_at_zero() {
     use isphr::cases::sloshing::{SloshingSmall, SloshingSmallParams};
@@ -192,12 +194,14 @@ fn sloshing_wall_column_follows_theory_with_the_water_level_wall_at_zero() {
         (get("e_r_eta"), get("e_r_eta_quarter"))
     };
     let (wall, quarter) = errors("wall_surface: above_fluid, fs_wall_directions: neumann");
+    let (wall1, quarter1) = errors("wall_surface: above_fluid, fs_wall_directions: all");
     let (wall0, quarter0) = errors("wall_surface: density, fs_wall_directions: all");
     eprintln!(
         "sloshing ISPH_R M = 288 to t~ = 20, E_rη wall / quarter: above_fluid + neumann {wall:.3e} / {quarter:.3e}, \
-         density + all {wall0:.3e} / {quarter0:.3e}"
+         above_fluid + all {wall1:.3e} / {quarter1:.3e}, density + all {wall0:.3e} / {quarter0:.3e}"
     );
     assert!(wall <= 1.5 * quarter, "the wall column does not follow theory: {wall} against {quarter}");
     assert!(wall < 10f64.powf(-3.4), "E_rη = {wall}");
+    assert!(wall1 >= 3.0 * quarter1, "without the census mask the wall column follows theory too");
     assert!(wall0 >= 3.0 * quarter0, "the earlier rule no longer shows the sinking wall column");
 }

@@ -168,9 +168,10 @@ pub enum Cisph1GradientParam {
 pub enum FsWallDirections {
     /// Every wall and dummy particle in the support.
     All,
-    /// Only the wall particles with a Neumann row (wet and below the surface) and the dummies of those
-    /// walls: the wall above the water is air to the census, so the top fluid particle next to a wall
-    /// has an empty upward sector like any other surface particle.
+    /// Only the wet wall particles that are not `wall_surface` walls (those that take a Neumann row unless
+    /// their Ma stencil is degenerate) and the dummies of those walls: the wall above the water is air to
+    /// the census, so the top fluid particle next to a wall has an empty upward sector like any other
+    /// surface particle (with `wall_surface: above_fluid`, which puts the wall at the water level at p = 0).
     Neumann,
 }
 
