@@ -3,7 +3,9 @@
 //! `cargo run --release --example trace -- CASE 'CASE_YAML' METHOD 'METHOD_YAML' DT_TILDE STEPS EVERY`,
 //! e.g. `trace sloshing_small '{particles: 800}' cisph2 '{alpha: 0.0}' 0.002 3000 50`.
 //! A line is printed every EVERY steps, at every step whose largest acceleration exceeds ACCEL (env,
-//! in g; default 1) and at the failing step.
+//! in g; default 1) and at the failing step; the phase times at the end. `WATCH=i` lists particle i's
+//! neighbours after step 1. The still tank of docs/experiments.md: `trace still_water '{}' cisph2 '{…}'
+//! 0.002 1108 92` (`{wall_offset: lattice}` for the lattice walls).
 use isphr::core::particles::Kind;
 use isphr::experiment::registry;
 
@@ -13,16 +15,15 @@ fn main() {
     let case_name = arg(1, "sloshing_small");
     let mut case_params: serde_yaml::Mapping = serde_yaml::from_str(&arg(2, "{}")).unwrap();
     let name = arg(3, "cisph2");
-    // the wall layout each method prefers, as the runner picks it
-    let auto = case_params.get("wall_offset").is_none_or(|v| v.as_str() == Some("auto"));
-    if registry::case_defaults(&case_name).is_some_and(|d| d.contains_key("wall_offset")) && auto {
-        case_params.insert("wall_offset".into(), isphr::methods::default_wall_offset(&name).into());
-    }
+    // the wall layout each method prefers, as the sweep picks it
+    let defaults = registry::case_defaults(&case_name).expect("a known case");
+    registry::prefer_wall_offset(&defaults, &mut case_params, &name);
     let params: serde_yaml::Mapping = serde_yaml::from_str(&arg(4, "{}")).unwrap();
     let dt_tilde: f64 = arg(5, "0.002").parse().unwrap();
     let nsteps: u64 = arg(6, "1000").parse().unwrap();
     let every: u64 = arg(7, "50").parse().unwrap();
     let accel_g: f64 = std::env::var("ACCEL").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+    let watch: Option<usize> = std::env::var("WATCH").ok().and_then(|v| v.parse().ok());
     let case =
         registry::make_case(&case_name, &registry::resolve_case(&case_name, &case_params).unwrap()).unwrap();
     let mut m = registry::make_method(&name, &registry::resolve_method(&name, &params).unwrap()).unwrap();
@@ -33,6 +34,7 @@ fn main() {
     let g = setup.physics.g;
     let mut prev_vel = sys.particles.vel.clone();
     let mut prev_fs = sys.particles.free_surface.clone();
+    let (t0, mut tn, mut ta, mut ts, mut iters) = (std::time::Instant::now(), 0.0, 0.0, 0.0, 0u64);
     for k in 1..=nsteps {
         sys.step = k;
         prev_vel.copy_from_slice(&sys.particles.vel);
@@ -45,7 +47,7 @@ fn main() {
         let p = &sys.particles;
         let (mut umax, mut iu, mut amax, mut ia) = (0.0, 0, 0.0, 0);
         let (mut pmax, mut pmin) = (f64::MIN, f64::MAX);
-        let (mut on, mut off) = (0, 0);
+        let (mut fs, mut on, mut off) = (0, 0, 0);
         for i in 0..p.len() {
             if p.kind[i] != Kind::Fluid {
                 continue;
@@ -60,13 +62,17 @@ fn main() {
             }
             pmax = pmax.max(p.p[i]);
             pmin = pmin.min(p.p[i]);
+            fs += p.free_surface[i] as usize;
             match (prev_fs[i], p.free_surface[i]) {
                 (false, true) => on += 1,
                 (true, false) => off += 1,
                 _ => {}
             }
         }
-        let fs = (0..p.len()).filter(|&i| p.kind[i] == Kind::Fluid && p.free_surface[i]).count();
+        if let Ok(x) = &r {
+            (tn, ta, ts, iters) =
+                (tn + x.t_neighbours, ta + x.t_assembly, ts + x.t_solve, iters + x.solver_iterations as u64);
+        }
         if k % every == 0 || r.is_err() || amax > accel_g {
             let s = r.as_ref().map(|x| (x.solver_iterations, x.residual)).map_err(|e| e.to_string());
             let rgd = setup.physics.rho0 * g * setup.physics.l_ref;
@@ -84,7 +90,7 @@ fn main() {
                 pmax / rgd,
             );
         }
-        if let Some(w) = std::env::var("WATCH").ok().and_then(|v| v.parse::<usize>().ok()) {
+        if let Some(w) = watch {
             if k == 1 {
                 let rho0 = setup.physics.rho0;
                 println!(
@@ -111,4 +117,8 @@ fn main() {
             break;
         }
     }
+    println!(
+        "wall {:.3} s: neighbours {tn:.3}, assembly {ta:.3}, solve {ts:.3}; {iters} solver iterations",
+        t0.elapsed().as_secs_f64()
+    );
 }

@@ -68,6 +68,15 @@ pub fn case_defaults(name: &str) -> Option<Mapping> {
     })
 }
 
+/// Give a case that has walls the layout `method` prefers (`crate::methods::default_wall_offset`) when its
+/// parameters leave `wall_offset` unset or `auto`, as the sweep does for every job.
+pub fn prefer_wall_offset(case_defaults: &Mapping, case_params: &mut Mapping, method: &str) {
+    let auto = case_params.get("wall_offset").is_none_or(|v| v.as_str() == Some("auto"));
+    if case_defaults.contains_key("wall_offset") && auto {
+        case_params.insert("wall_offset".into(), crate::methods::default_wall_offset(method).into());
+    }
+}
+
 /// Resolve a case's parameters: its resolved mapping, or the offending field.
 pub fn resolve_case(name: &str, params: &Mapping) -> Result<Mapping, ParamError> {
     match name {

@@ -815,10 +815,7 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
                     format!("axes.{name}[{}]", digits[f])
                 }
             };
-            let auto = case_params.get("wall_offset").is_none_or(|v| v.as_str() == Some("auto"));
-            if case_defaults.contains_key("wall_offset") && auto {
-                case_params.insert("wall_offset".into(), crate::methods::default_wall_offset(&m.name).into());
-            }
+            registry::prefer_wall_offset(&case_defaults, &mut case_params, &m.name);
             let case_resolved = registry::resolve_case(case_name, &case_params).map_err(|e| {
                 let top = e.path.split(['.', '[']).next().unwrap_or("").to_string();
                 let path = if axes.iter().any(|a| a.0 == top && a.2 == Target::Case) {
