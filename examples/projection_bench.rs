@@ -27,7 +27,9 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     let case = DamBreak { params: DamBreakParams { particles: m, top_wall: true, ..Default::default() } };
     let setup = case.setup().unwrap();
     let mut sys = setup.system(threads);
-    let pp = ProjectionParams { alpha: 0.0, ..Default::default() };
+    // REUSE=k: keep the preconditioner up to k steps (`preconditioner_reuse_steps`)
+    let reuse = std::env::var("REUSE").ok().map_or(1, |v| v.parse().expect("REUSE: a step count"));
+    let pp = ProjectionParams { alpha: 0.0, preconditioner_reuse_steps: reuse, ..Default::default() };
     let mut proj = if method == "isph" { Projection::isph(pp) } else { Projection::cisph2(pp) };
     let mut isphr = IsphR::new(IsphRParams { projection: pp, ..Default::default() });
     let is_r = method == "isph_r";
@@ -66,6 +68,8 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     }
     let wall = t0.elapsed().as_secs_f64();
     println!("pattern unchanged from the step before in {same_pattern} of {done} steps");
+    let builds = if is_r { isphr.projection().unwrap() } else { &proj }.preconditioner_builds();
+    println!("preconditioners built: {builds} in {done} steps");
     let digest = sys.particles.pos.iter().chain(&sys.particles.vel).fold(0u64, |h, v| {
         (h ^ v[0].to_bits()).rotate_left(7).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ v[1].to_bits()
     });
@@ -97,6 +101,9 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     if std::env::var("KERNELS").is_ok() {
         kernels(a, reps);
     }
+    if let Ok(order) = std::env::var("ORDER") {
+        reorder_trial(a, b, &x0, unknowns, &sys.particles.pos, &sys.particles.kind, &order);
+    }
     let mut solver = LinearSolver::new();
     solver.set_parallel(threads > 1);
     let k = solver.kernel_timings(a, 20 * reps);
@@ -112,7 +119,13 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
         ("bicgstab+ilu0", SolverKind::Bicgstab { preconditioner: Preconditioner::Ilu0 }),
         ("bicgstab+jacobi", SolverKind::Bicgstab { preconditioner: Preconditioner::Jacobi }),
     ] {
-        let sp = SolverParams { kind, rtol: 1e-10, max_iters: 1000, row_scaling: true };
+        let sp = SolverParams {
+            kind,
+            rtol: 1e-10,
+            max_iters: 1000,
+            row_scaling: true,
+            reuse_preconditioner: false,
+        };
         let mut best = f64::INFINITY;
         let mut info = None;
         let mut diff = 0.0f64;
@@ -245,4 +258,62 @@ pub fn kernels(a: &isphr::core::linear_solver::CsrMatrix, reps: usize) {
     });
     let d = z.iter().zip(&z_ref).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     println!("split apply differs by {d:e}");
+}
+
+/// ILU(0) iterations on the last system with its unknowns renumbered (scratch experiment): `rows` (row-major
+/// by position, cells of 1 spacing), `cols` (column-major), `walls_first`, `reverse`.
+fn reorder_trial(
+    a: &isphr::core::linear_solver::CsrMatrix,
+    b: &[f64],
+    x0: &[f64],
+    unknowns: &[u32],
+    pos: &[[f64; 2]],
+    kind: &[isphr::core::particles::Kind],
+    order: &str,
+) {
+    use isphr::core::linear_solver::CsrMatrix;
+    let n = a.n_rows();
+    let mut perm: Vec<usize> = (0..n).collect(); // perm[new] = old
+    let q = |k: usize| pos[unknowns[k] as usize];
+    let s = 0.01; // a cell size below the spacing is enough to sort rows
+    match order {
+        "rows" => perm.sort_by(|&i, &j| {
+            let (a, b) = (q(i), q(j));
+            ((a[1] / s).floor(), a[0]).partial_cmp(&((b[1] / s).floor(), b[0])).unwrap()
+        }),
+        "cols" => perm.sort_by(|&i, &j| {
+            let (a, b) = (q(i), q(j));
+            ((a[0] / s).floor(), a[1]).partial_cmp(&((b[0] / s).floor(), b[1])).unwrap()
+        }),
+        "walls_first" => {
+            perm.sort_by_key(|&i| kind[unknowns[i] as usize] != isphr::core::particles::Kind::Wall)
+        }
+        "reverse" => perm.reverse(),
+        _ => {}
+    }
+    let mut inv = vec![0; n];
+    for (new, &old) in perm.iter().enumerate() {
+        inv[old] = new;
+    }
+    let mut pa = CsrMatrix::new(n);
+    for &old in &perm {
+        let (cols, vals) = a.row(old);
+        pa.push_row(cols.iter().zip(vals).map(|(&c, &v)| (inv[c], v)));
+    }
+    let pb: Vec<f64> = perm.iter().map(|&o| b[o]).collect();
+    let px0: Vec<f64> = perm.iter().map(|&o| x0[o]).collect();
+    let mut solver = LinearSolver::new();
+    let sp = SolverParams {
+        kind: SolverKind::Bicgstab { preconditioner: Preconditioner::Ilu0 },
+        rtol: 1e-10,
+        max_iters: 1000,
+        row_scaling: true,
+        reuse_preconditioner: false,
+    };
+    for (name, m, rhs, guess) in [("as run", a, b, x0), (order, &pa, &pb[..], &px0[..])] {
+        let mut x = guess.to_vec();
+        let t = Instant::now();
+        let r = solver.solve(m, rhs, &mut x, &sp);
+        println!("order {name}: {:?} in {:.2} ms", r.map(|i| i.iterations), 1e3 * t.elapsed().as_secs_f64());
+    }
 }

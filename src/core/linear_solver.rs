@@ -263,11 +263,23 @@ pub struct SolverParams {
     /// Row scaling D = diag(1 / max_j |a_ij|): every row of DA has largest entry 1 in magnitude. Chosen over
     /// 1/|a_ii| because it is defined for every non-zero row, even where the diagonal is small. Default true.
     pub row_scaling: bool,
+    /// BiCGSTAB: keep the preconditioner the last BiCGSTAB call built instead of building one from this
+    /// matrix, if it is of the same kind and size. The caller asserts that the unknowns are the same and in
+    /// the same order (the same system, or the next time step's with the same unknowns); M then
+    /// approximates an earlier DA, which changes the iteration count, not the tolerance met. Ignored by LU.
+    /// Default false.
+    pub reuse_preconditioner: bool,
 }
 
 impl Default for SolverParams {
     fn default() -> Self {
-        Self { kind: SolverKind::SparseLu, rtol: 1e-8, max_iters: 1000, row_scaling: true }
+        Self {
+            kind: SolverKind::SparseLu,
+            rtol: 1e-8,
+            max_iters: 1000,
+            row_scaling: true,
+            reuse_preconditioner: false,
+        }
     }
 }
 
@@ -389,6 +401,10 @@ pub struct LinearSolver {
     scaling: RowScaling,
     krylov: Krylov,
     factors: PreconditionerFactors,
+    /// Kind and size of the preconditioner in `factors`, if one was built.
+    factored: Option<(Preconditioner, usize)>,
+    /// Preconditioners built so far (reused ones not counted).
+    preconditioner_builds: u64,
     lu: SparseLuCache,
     symbolic_factorisations: u64,
 }
@@ -422,6 +438,7 @@ impl LinearSolver {
             best[0] = best[0].min(t.elapsed().as_secs_f64());
             let t = std::time::Instant::now();
             self.factors.factor(a, &self.cols, &self.scaling.values, Preconditioner::Ilu0).expect("ilu(0)");
+            self.factored = Some((Preconditioner::Ilu0, n));
             best[1] = best[1].min(t.elapsed().as_secs_f64());
             let t = std::time::Instant::now();
             self.factors.apply(Preconditioner::Ilu0, &self.krylov.r, &mut self.krylov.p_hat);
@@ -432,6 +449,11 @@ impl LinearSolver {
             best[3] = best[3].min(t.elapsed().as_secs_f64());
         }
         best
+    }
+
+    /// How many BiCGSTAB preconditioners were built so far (calls that reused one do not count).
+    pub fn preconditioner_builds(&self) -> u64 {
+        self.preconditioner_builds
     }
 
     /// How many symbolic LU factorisations were computed so far (one per change of pattern).
@@ -485,7 +507,13 @@ impl LinearSolver {
         let iterations = match params.kind {
             SolverKind::SparseLu => self.sparse_lu_solves(a, b, x, tol, params.max_iters)?,
             SolverKind::Bicgstab { preconditioner } => {
-                self.factors.factor(a, &self.cols, &self.scaling.values, preconditioner)?;
+                let keep = params.reuse_preconditioner && self.factored == Some((preconditioner, n));
+                if !keep {
+                    self.factored = None;
+                    self.factors.factor(a, &self.cols, &self.scaling.values, preconditioner)?;
+                    self.factored = Some((preconditioner, n));
+                    self.preconditioner_builds += 1;
+                }
                 bicgstab(
                     &Ops { a, cols: &self.cols, parallel: self.parallel },
                     &self.scaling,
@@ -1458,6 +1486,48 @@ mod tests {
             // Σ ≤ 5, so ‖(DA)⁻¹‖∞ ≤ 1 + 5 = 6 and the error is ≲ 6 × (≤ 6 terms) × ε ≈ 1e-14.
             assert!(max_abs_diff(&x, &x_true) <= 1e-12, "{name}");
         }
+    }
+
+    #[test]
+    fn a_kept_preconditioner_meets_the_tolerance_and_is_rebuilt_when_the_size_changes() {
+        let mut rng = SplitMix64(17);
+        let a1 = sph_like(30, 30, 5, &mut rng);
+        let n = a1.n_rows();
+        // the next step's matrix: the same unknowns, the values moved by up to 2 %
+        let mut a2 = a1.clone();
+        a2.values_mut().iter_mut().for_each(|v| *v *= 1.0 + rng.range(-0.02, 0.02));
+        let x_true = random_vector(n, &mut rng);
+        let (b1, b2) = (mul(&a1, &x_true), mul(&a2, &x_true));
+        let keep = SolverParams { reuse_preconditioner: true, ..params(ILU0) };
+        let mut solver = LinearSolver::new();
+        let mut x = vec![0.0; n];
+        // nothing to keep yet: the first call builds one even when asked to keep it
+        solver.solve(&a1, &b1, &mut x, &keep).unwrap();
+        assert_eq!(solver.preconditioner_builds(), 1);
+        // the same system again: the kept ILU(0) is the one a rebuild gives, so the result is bit-identical
+        let (mut x_kept, mut x_fresh) = (vec![0.0; n], vec![0.0; n]);
+        solver.solve(&a1, &b1, &mut x_kept, &keep).unwrap();
+        assert_eq!(solver.preconditioner_builds(), 1);
+        solver.solve(&a1, &b1, &mut x_fresh, &params(ILU0)).unwrap();
+        assert_eq!(solver.preconditioner_builds(), 2);
+        assert_eq!(x_kept, x_fresh);
+        // the next step's system with the previous step's ILU(0): converged to the same tolerance
+        let mut x = vec![0.0; n];
+        let info = solver.solve(&a2, &b2, &mut x, &keep).unwrap();
+        assert_eq!(solver.preconditioner_builds(), 2);
+        // (the residual recomputed here, not the solver's report)
+        let r: Vec<f64> = b2.iter().zip(mul(&a2, &x)).map(|(b, ax)| b - ax).collect();
+        let rel = scaled_norm(&a2, &r) / scaled_norm(&a2, &b2);
+        assert!(rel <= keep.rtol, "{rel:e}, {info:?}");
+        // another kind, or another size, is never kept
+        let jacobi = SolverParams { reuse_preconditioner: true, ..params(JACOBI) };
+        solver.solve(&a2, &b2, &mut vec![0.0; n], &jacobi).unwrap();
+        assert_eq!(solver.preconditioner_builds(), 3);
+        let a3 = sph_like(30, 29, 5, &mut rng);
+        let b3 = mul(&a3, &x_true[..a3.n_rows()]);
+        let jacobi_n = solver.preconditioner_builds();
+        solver.solve(&a3, &b3, &mut vec![0.0; a3.n_rows()], &jacobi).unwrap();
+        assert_eq!(solver.preconditioner_builds(), jacobi_n + 1);
     }
 
     #[test]

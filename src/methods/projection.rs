@@ -241,6 +241,12 @@ pub struct ProjectionParams {
     pub solver: SolverChoice,
     /// Largest system solved by LU under `auto` (§10: N ≲ 1e4) [C].
     pub lu_max_unknowns: usize,
+    /// BiCGSTAB keeps its preconditioner (ILU(0) or Jacobi) for up to this many steps while the unknowns
+    /// stay the same, and rebuilds it sooner when a solve needs more than twice the iterations of the
+    /// last solve that built one; 1 rebuilds it every step [C]. The α solve of `density_correction:
+    /// position` always reuses the step's own (same matrix). The result meets the same tolerance either
+    /// way; only the iterations and the time change.
+    pub preconditioner_reuse_steps: u32,
     /// Relative (row-scaled) residual tolerance, 1e-10 [C]. The tolerance is relative to ‖B‖, which the
     /// hydrostatic part dominates, and BiCGSTAB starts from the last pressure: at 1e-8 it returns after 0–1
     /// iterations while perturbations below that level grow unchecked (still tank, CISPH2 with Ma's
@@ -304,6 +310,7 @@ impl Default for ProjectionParams {
             fs_min_neighbours: 6,
             solver: SolverChoice::BicgstabIlu0,
             lu_max_unknowns: 10_000,
+            preconditioner_reuse_steps: 1,
             rtol: 1e-10,
             max_iters: 1000,
             fallback_lu: true,
@@ -483,6 +490,11 @@ pub struct Projection {
     p_alpha: Vec<f64>,
     grad_alpha: Vec<[f64; 2]>,
     solver: LinearSolver,
+    /// The unknowns when the solver's preconditioner was built, the steps since, and the iterations of
+    /// that solve (`preconditioner_reuse_steps`).
+    prec_unknowns: Vec<u32>,
+    prec_age: u32,
+    prec_iterations: u32,
     nearest_wall: Vec<u32>,
     grad: Vec<[f64; 2]>,
     /// shift δr and velocity change of each particle (`shifting`)
@@ -527,12 +539,20 @@ impl Projection {
             p_alpha: Vec::new(),
             grad_alpha: Vec::new(),
             solver: LinearSolver::new(),
+            prec_unknowns: Vec::new(),
+            prec_age: u32::MAX,
+            prec_iterations: 0,
             nearest_wall: Vec::new(),
             grad: Vec::new(),
             shift: Vec::new(),
             stats: PressureSolveStats::default(),
             fallbacks: 0,
         }
+    }
+
+    /// How many BiCGSTAB preconditioners the pressure solves built so far (`preconditioner_reuse_steps`).
+    pub fn preconditioner_builds(&self) -> u64 {
+        self.solver.preconditioner_builds()
     }
 
     /// ISPH: Laplacian (20a).
@@ -1028,15 +1048,36 @@ impl Projection {
         info.t_assembly = t_assembly;
 
         let t3 = Instant::now();
+        let kind = self.params.solver_kind(nu_k);
+        // keep the preconditioner while the unknowns are the same ones, for a limited age
+        let reuse = matches!(kind, SolverKind::Bicgstab { .. })
+            && self.prec_age < self.params.preconditioner_reuse_steps.saturating_sub(1)
+            && self.prec_unknowns == self.unknowns;
         let sp = SolverParams {
-            kind: self.params.solver_kind(nu_k),
+            kind,
             rtol: self.params.rtol,
             max_iters: self.params.max_iters,
             row_scaling: self.params.row_scaling,
+            reuse_preconditioner: reuse,
         };
         self.solver.set_parallel(sys.threads > 1);
         let solved = if nu_k > 0 {
             let first = self.solver.solve(&self.matrix, &self.rhs, &mut self.x, &sp);
+            match (&first, reuse) {
+                (Ok(info), false) => {
+                    self.prec_unknowns.clear();
+                    self.prec_unknowns.extend_from_slice(&self.unknowns);
+                    self.prec_age = 0;
+                    self.prec_iterations = info.iterations;
+                }
+                (Ok(info), true) => {
+                    self.prec_age += 1;
+                    if info.iterations > 2 * self.prec_iterations.max(1) {
+                        self.prec_age = u32::MAX; // rebuild next step
+                    }
+                }
+                (Err(_), _) => self.prec_age = u32::MAX,
+            }
             let result = match first {
                 Err(e) if self.params.fallback_lu && sp.kind != SolverKind::SparseLu => {
                     // an iterative failure (stagnation, ILU(0) zero pivot) gets one sparse LU solve
@@ -1060,7 +1101,10 @@ impl Projection {
         let mut alpha_solve = None;
         if split && nu_k > 0 {
             // the α part alone, same matrix; warm start from the last step's α pressure
-            let mut r = self.solver.solve(&self.matrix, &self.rhs_alpha, &mut self.x_alpha, &sp);
+            // the same matrix: keep the preconditioner the first solve used (the solver builds one if that
+            // solve left none)
+            let same = SolverParams { reuse_preconditioner: true, ..sp };
+            let mut r = self.solver.solve(&self.matrix, &self.rhs_alpha, &mut self.x_alpha, &same);
             if r.is_err() && self.params.fallback_lu && sp.kind != SolverKind::SparseLu {
                 self.fallbacks += 1;
                 self.x_alpha.iter_mut().for_each(|x| *x = 0.0);
@@ -1328,6 +1372,8 @@ impl Method for Projection {
         self.col_of = vec![u32::MAX; n];
         self.is_unknown = vec![false; n];
         self.unknowns = Vec::with_capacity(n);
+        self.prec_unknowns = Vec::with_capacity(n);
+        self.prec_age = u32::MAX;
         self.chunks.clear();
         self.chunks.resize_with(n.div_ceil(CHUNK_ROWS).max(1), RowChunk::default);
         self.nearest_wall = nearest_wall_of_dummies(&p.pos, &p.kind);
