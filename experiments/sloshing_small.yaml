@@ -23,8 +23,12 @@ case:
 # alpha: 0 — with the paper's α = 0.1 the projection runs of this reconstruction diverge (docs/experiments.md)
 methods:
   - {name: wcsph, axes: {particles: [288, 450, 800, 1250, 1800, 3200]}}
-  - {name: isph, params: {alpha: 0.0}}
-  - {name: cisph2, params: {alpha: 0.0}}
+  # ISPH and CISPH2 with the water-level wall rules of ISPH_R below and the particle-scale gradient term
+  # (`gradient_stabilisation: 1`, not in the paper), which removes the step's own growing surface mode
+  # (docs/experiments.md, "The step's own growth factor"); with the defaults they left the tank at
+  # t~ = 2.6–7.1. Up to M = 1800 here; M = 3200 … 7200 are in sloshing_small_full.yaml (time budget)
+  - {name: isph, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0}, axes: {particles: [288, 450, 800, 1250, 1800]}}
+  - {name: cisph2, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0}, axes: {particles: [288, 450, 800, 1250, 1800]}}
   # ISPH_R with the corrected gradient, the wall particles at and above the water level at p = 0 and out of
   # the rows and of the free-surface census, and θ = 2 (none of it in the paper): with the defaults it leaves
   # the tank like ISPH and CISPH2; with these it runs M = 288 … 5000 to t~ = 50 (7200 fails at t~ = 45) and

@@ -16,8 +16,9 @@ case:
 # alpha: 0 — with the paper's α = 0.1 the projection runs of this reconstruction diverge (docs/experiments.md)
 methods:
   - wcsph
-  - {name: isph, params: {alpha: 0.0}}
-  - {name: cisph2, params: {alpha: 0.0}}
+  # ISPH and CISPH2 as in sloshing_small.yaml (water-level wall rules, `gradient_stabilisation: 1`)
+  - {name: isph, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0}}
+  - {name: cisph2, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0}}
   - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0}}
 axes:
   particles: [288, 450, 800, 1250, 1800, 3200, 5000, 7200]

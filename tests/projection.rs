@@ -156,12 +156,73 @@ fn still_tank_first_step_exact_with_surface_walls_absent() {
         let base = format!("alpha: 0.0, solver: sparse_lu, pressure_gradient: {gradient}");
         let zero = max_speed(&format!("{{{base}}}"));
         let absent = max_speed(&format!("{{{base}, surface_walls: absent}}"));
+        // the particle-scale gradient term is zero for linear p: the fixed point stays one
+        let stabilised =
+            max_speed(&format!("{{{base}, surface_walls: absent, gradient_stabilisation: 1.0}}"));
         eprintln!(
-            "still tank, one step, CISPH2 {gradient}: max |u| {zero:.3e} (zero), {absent:.3e} (absent) m/s"
+            "still tank, one step, CISPH2 {gradient}: max |u| {zero:.3e} (zero), {absent:.3e} (absent), \
+             {stabilised:.3e} (absent, gradient_stabilisation 1) m/s"
         );
         assert!(absent < 1e-9, "{gradient}: {absent} m/s");
+        assert!(stabilised < 1e-9, "{gradient}, gradient_stabilisation: {stabilised} m/s");
         assert!(zero > 1e3 * absent, "{gradient}: zero {zero}, absent {absent}");
     }
+}
+
+/// The step's own growth factor on small velocities (`core::step_modes`: power iteration, particles
+/// frozen, no body force), CISPH2 with the corrected gradient on the M = 288 still tank. An exact projection
+/// has eigenvalues in [0, 1] (1: the divergence-free fields). With the corrected gradient, which is exact
+/// for linear p but not the adjoint of the divergence (4b) where the support is cut, a mode at the surface
+/// grows by over 1 % per step, the same at every Δt (here 1.0162 after 600 iterations, largest beside a side
+/// wall in the top row; with lattice walls it is in the row under the surface, vertical velocities
+/// alternating from particle to particle; docs/experiments.md). The
+/// term 2β (p_i − p̄_i) Σ_j V_j ∇_iW_ij of `gradient_stabilisation` restores the adjoint pair on such modes:
+/// with β = 1 the largest factor is 1 to 1e-4 (measured 0.99996, approaching 1 from below as the
+/// iteration settles on the divergence-free fields).
+#[test]
+fn step_growth_factor_of_the_still_tank_with_and_without_the_gradient_term() {
+    use isphr::core::step_modes::StepModes;
+    let case = still_tank(288);
+    let setup = case.setup().unwrap();
+    let dt = 0.002 * setup.physics.t_ref();
+    let factor = |beta: f64| {
+        let mut sys = setup.system(1);
+        let params: ProjectionParams = serde_yaml::from_str(&format!(
+            "{{alpha: 0.0, pressure_gradient: corrected, wall_surface: none, gradient_stabilisation: {beta}}}"
+        ))
+        .unwrap();
+        let mut m = make("cisph2", params);
+        m.prepare(&mut sys).unwrap();
+        let mut modes = StepModes::new(&mut sys, 7, 1e-9);
+        let mut last = None;
+        for _ in 0..600 {
+            last = Some(modes.iterate(&mut m, &mut sys, dt).unwrap());
+        }
+        let f = last.unwrap();
+        let x = modes.positions()[f.largest];
+        eprintln!("β = {beta}: factor {:.6}, largest |u+| at ({:.4}, {:.4})", f.factor, x[0], x[1]);
+        (f, x)
+    };
+    let (bare, at) = factor(0.0);
+    assert!(bare.factor > 1.01 && bare.same_sign, "{bare:?}");
+    // at the surface: in the top two rows (here the top row beside a side wall)
+    let (s, d) = (setup.s, case.params.depth);
+    assert!(at[1] > d - 2.0 * s, "mode at {at:?}");
+    let (stabilised, _) = factor(1.0);
+    assert!(stabilised.factor <= 1.0 + 1e-4, "{stabilised:?}");
+}
+
+/// With the gradient term CISPH2 holds the still tank for 2 s with the corrected gradient and the water
+/// level wall rules of the sloshing runs (without it the mode above throws a particle up the wall near step
+/// 1800; max |u| measured 3.0e-5 m/s at 2 s with it).
+#[test]
+fn still_tank_stays_at_rest_cisph2_corrected_with_the_gradient_term() {
+    let params: ProjectionParams = serde_yaml::from_str(
+        "{alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, \
+         fs_wall_directions: neumann, gradient_stabilisation: 1.0}",
+    )
+    .unwrap();
+    assert!(still_tank_run("cisph2", params));
 }
 
 /// The defaults (α = 0 as in the experiments). Ignored because it fails (run with `cargo test --release

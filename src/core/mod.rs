@@ -15,5 +15,6 @@ pub mod particles;
 pub mod probes;
 pub mod rng;
 pub mod shifting;
+pub mod step_modes;
 pub mod system;
 pub mod time_loop;

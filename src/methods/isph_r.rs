@@ -285,6 +285,15 @@ impl<'de> Deserialize<'de> for IsphRParams {
                 let mut rankine = RankineParams::default();
                 let keys = ProjectionKeys { map, rankine: &mut rankine };
                 let projection = ProjectionParams::deserialize(de::value::MapAccessDeserializer::new(keys))?;
+                if projection.gradient_stabilisation != 0.0 {
+                    // the term makes the gradient the adjoint of the SPH divergence (4b), which ISPH_R does
+                    // not use: on ISPH_R it raises the step's growth factor (docs/experiments.md)
+                    return Err(de::Error::custom(
+                        "gradient_stabilisation: applies to ISPH, CISPH1 and CISPH2 (the SPH divergence \
+                         (4b)), not to ISPH_R, whose velocity term is the circle integral: with it ISPH_R's step \
+                         grows small velocities by 1.2 % per step instead of 0.04 % (dam break start, M = 800)",
+                    ));
+                }
                 Ok(IsphRParams { projection, rankine })
             }
         }
@@ -650,5 +659,9 @@ mod tests {
             e.contains("unknown field `ri_facter`") && e.contains("`ri_factor`") && e.contains("`alpha`"),
             "{e}"
         );
+        // the SPH-divergence gradient term is refused with its reason (0, the default, is accepted)
+        let e = serde_yaml::from_str::<IsphRParams>("{gradient_stabilisation: 1.0}").unwrap_err().to_string();
+        assert!(e.contains("gradient_stabilisation") && e.contains("not to ISPH_R"), "{e}");
+        assert!(serde_yaml::from_str::<IsphRParams>("{gradient_stabilisation: 0.0}").is_ok());
     }
 }

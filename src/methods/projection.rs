@@ -221,6 +221,12 @@ pub struct ProjectionParams {
     pub density_correction: DensityCorrection,
     /// Correction gradient: sph_difference (default), sph_symmetric, ma2007 [C, §15 Q4].
     pub pressure_gradient: PressureGradient,
+    /// β of a particle-scale term added to the correction gradient, 2β (p_i − p̄_i) Σ_j V_j ∇_iW_ij / ρ0
+    /// with p̄_i the linear least-squares fit of the neighbours' pressures at x_i (i left out): zero for
+    /// linear p, so hydrostatics stays exact with `corrected` or `ma2007`; on a particle-scale pressure it
+    /// is β times what the symmetric form (4a) adds to the difference form, the part that makes the
+    /// gradient the adjoint of the divergence (4b). 0 (default) leaves it out [C, not in the paper].
+    pub gradient_stabilisation: f64,
     /// CISPH normaliser: tau (default) or trace [C, §15 Q6]; unused by ISPH.
     pub normaliser: NormaliserParam,
     /// CISPH1 kernel gradient: difference (default) or plain [C, §15 Q6]; used by CISPH1 only.
@@ -302,6 +308,7 @@ impl Default for ProjectionParams {
             alpha_compressed_only: false,
             density_correction: DensityCorrection::Position,
             pressure_gradient: PressureGradient::SphDifference,
+            gradient_stabilisation: 0.0,
             normaliser: NormaliserParam::Tau,
             cisph1_gradient: Cisph1GradientParam::Difference,
             fs_mode: FsModeParam::Zheng2012,
@@ -1171,10 +1178,47 @@ impl Projection {
             let incl = &self.grad_include;
             let ma =
                 MaGradient { pos: &p.pos, nbrs, include: incl, re: self.params.wall_grad_re_over_h * k.h };
-            let grad_of = |i: usize, pr: &[f64]| -> [f64; 2] {
-                if p.kind[i] != Kind::Fluid {
+            let beta = self.params.gradient_stabilisation;
+            // 2β (p_i − p̄_i) K_i / ρ0, K_i = Σ_j V_j ∇_iW_ij and p̄_i the linear least-squares fit of the
+            // neighbours' p (kernel weights, i itself left out) at x_i: zero for linear p
+            let stabilisation_of = |i: usize, pr: &[f64]| -> [f64; 2] {
+                let xi = p.pos[i];
+                let (mut kk, mut aa, mut bb) = ([0.0; 2], [0.0; 6], [0.0; 3]);
+                for &j in nbrs.of(i) {
+                    let j = j as usize;
+                    if j == i || !incl[j] {
+                        continue;
+                    }
+                    let d = [p.pos[j][0] - xi[0], p.pos[j][1] - xi[1]];
+                    let rr = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                    let f = k.grad_factor(rr);
+                    let v = p.mass[j] / rho0;
+                    kk[0] -= v * f * d[0];
+                    kk[1] -= v * f * d[1];
+                    let w = k.w(rr);
+                    aa[0] += w;
+                    aa[1] += w * d[0];
+                    aa[2] += w * d[1];
+                    aa[3] += w * d[0] * d[0];
+                    aa[4] += w * d[0] * d[1];
+                    aa[5] += w * d[1] * d[1];
+                    bb[0] += w * pr[j];
+                    bb[1] += w * pr[j] * d[0];
+                    bb[2] += w * pr[j] * d[1];
+                }
+                // c0 of [[a0 a1 a2] [a1 a3 a4] [a2 a4 a5]] c = b, by Cramer's rule
+                let det = aa[0] * (aa[3] * aa[5] - aa[4] * aa[4]) - aa[1] * (aa[1] * aa[5] - aa[4] * aa[2])
+                    + aa[2] * (aa[1] * aa[4] - aa[3] * aa[2]);
+                let scale = aa[0] * aa[3] * aa[5];
+                if !(scale > 0.0) || det <= 1e-6 * scale {
                     return [0.0; 2];
                 }
+                let det0 = bb[0] * (aa[3] * aa[5] - aa[4] * aa[4]) - aa[1] * (bb[1] * aa[5] - aa[4] * bb[2])
+                    + aa[2] * (bb[1] * aa[4] - aa[3] * bb[2]);
+                let c = 2.0 * beta * (pr[i] - det0 / det) / rho0;
+                [c * kk[0], c * kk[1]]
+            };
+            let grad_form = |i: usize, pr: &[f64]| -> [f64; 2] {
                 if form == PressureGradient::Ma2007 {
                     let g = ma.gradient(i, pr);
                     return [g[0] / rho0, g[1] / rho0];
@@ -1212,6 +1256,15 @@ impl Projection {
                     }
                 }
                 a
+            };
+            let grad_of = |i: usize, pr: &[f64]| -> [f64; 2] {
+                if p.kind[i] != Kind::Fluid {
+                    return [0.0; 2];
+                }
+                // (not at the free surface, where p_i = 0 is given and the symmetric form adds nothing)
+                let extra = if beta > 0.0 && !p.free_surface[i] { stabilisation_of(i, pr) } else { [0.0; 2] };
+                let g = grad_form(i, pr);
+                [g[0] + extra[0], g[1] + extra[1]]
             };
             let pr = &p.p;
             if sys.threads > 1 {
