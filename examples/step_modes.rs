@@ -13,18 +13,18 @@ use isphr::experiment::registry;
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let arg = |i: usize, d: &str| a.get(i).cloned().unwrap_or_else(|| d.to_string());
-    let case_name = arg(1, "still_water");
-    let mut case_params: serde_yaml::Mapping = serde_yaml::from_str(&arg(2, "{}")).unwrap();
     let name = arg(3, "cisph2");
-    let defaults = registry::case_defaults(&case_name).expect("a known case");
-    registry::prefer_wall_offset(&defaults, &mut case_params, &name);
-    let params: serde_yaml::Mapping = serde_yaml::from_str(&arg(4, "{}")).unwrap();
+    // the wall layout each method prefers, as the sweep picks it
+    let (case, mut m) = registry::case_and_method(
+        &arg(1, "still_water"),
+        serde_yaml::from_str(&arg(2, "{}")).unwrap(),
+        &name,
+        &serde_yaml::from_str(&arg(4, "{}")).unwrap(),
+    )
+    .unwrap_or_else(|e| panic!("{}: {}", e.path, e.message));
     let dt_tilde: f64 = arg(5, "0.002").parse().unwrap();
     let iters: u64 = arg(6, "800").parse().unwrap();
     let every: u64 = arg(7, "100").parse().unwrap();
-    let case =
-        registry::make_case(&case_name, &registry::resolve_case(&case_name, &case_params).unwrap()).unwrap();
-    let mut m = registry::make_method(&name, &registry::resolve_method(&name, &params).unwrap()).unwrap();
     let setup = case.setup().unwrap();
     let mut sys = setup.system(1);
     m.prepare(&mut sys).unwrap();

@@ -133,6 +133,24 @@ pub fn make_method(name: &str, params: &Mapping) -> Result<Box<dyn Method>, Para
     })
 }
 
+/// A case and a method from their names and parameter mappings, with the wall layout the method prefers
+/// filled in as the sweep does it ([`prefer_wall_offset`]) and the pair checked as at plan time: for the
+/// step-by-step tools in examples/ (`trace`, `step_modes`).
+pub fn case_and_method(
+    case: &str,
+    mut case_params: Mapping,
+    method: &str,
+    method_params: &Mapping,
+) -> Result<(Box<dyn Case>, Box<dyn Method>), ParamError> {
+    let defaults = case_defaults(case)
+        .ok_or_else(|| ParamError { path: String::new(), message: format!("unknown case `{case}`") })?;
+    prefer_wall_offset(&defaults, &mut case_params, method);
+    let case_params = resolve_case(case, &case_params)?;
+    let method_params = resolve_method(method, method_params)?;
+    check_method_on_case(method, &method_params, &case_params)?;
+    Ok((make_case(case, &case_params)?, make_method(method, &method_params)?))
+}
+
 /// Check what a method needs of the case it runs on, from both resolved parameter sets, at plan time.
 /// On failure `path` lists the fields involved, comma-separated, the first the one to blame by default.
 pub fn check_method_on_case(
