@@ -6,15 +6,11 @@
 # dt~ = 0.000313, ISPH/CISPH2 0.002, ISPH_R 0.008. Walls: each method's preference (lattice for WCSPH,
 # on_wall for the projection methods).
 #
-# Budget (measured, docs/experiments.md): WCSPH above M = 3200 is left to `sloshing_small_full.yaml`
-# (this matrix with WCSPH at every M; run it with `--out results/sloshing_small` to add only those two
-# jobs, about 2 300 CPU s). Even so this file needs about 17 400 CPU s (2.4 h on 2 cores) if the
-# projection runs last to t~ = 50: ISPH and CISPH2 cost about 7 800 s each, WCSPH to M = 3200 1 845 s
-# (measured on a loaded machine; 588 CPU s on the final WCSPH build, docs/experiments.md).
-# Measured 2026-12-14 (`--jobs 2`): 2515 s wall, 3081 CPU s for the 30 jobs, inside the 45-minute target
-# only because the ISPH and CISPH2 jobs leave the tank early (docs/experiments.md). The ISPH_R jobs with
-# the wall rules and θ = 2 of session 6 cost 1864 CPU s for the eight (about 1200 before), so the sweep is
-# now about 3700 CPU s: about 31 min on 2 cores if the jobs pack well (not measured as a whole).
+# Budget: measured 2026-12-18 (`--jobs 2`, 24 jobs): 31 min 21 s wall, 3385 CPU s summed over the jobs
+# (docs/experiments.md, "ISPH and CISPH2 in the small sloshing with the gradient term"). WCSPH above
+# M = 3200 and ISPH / CISPH2 above M = 1800 are left to `sloshing_small_full.yaml` (this matrix at every M;
+# `--out results/sloshing_small` then runs only the missing jobs). The ISPH and CISPH2 jobs at M = 3200,
+# 5000 and 7200 would add about 2 × 2800 CPU s (from their cost per particle-step here).
 name: sloshing_small
 description: sway sloshing, a0 = 0.001d, ω/ω1 = 0.8, to t~ = 50, WCSPH/ISPH/CISPH2 × M = 288…7200
 case:
