@@ -112,6 +112,22 @@ fn cisph2_steps_allocate_nothing_once_warm() {
     let params =
         ProjectionParams { shifting: Shifting::Lind2012, shifting_tensile_r: 0.2, ..Default::default() };
     projection_steps_allocate_nothing(&mut Projection::cisph2(params), 0.002, 30, 60);
+    // the small sloshing's configuration with the particle-scale gradient term, on its case, and with
+    // the preconditioner kept across steps
+    let params = ProjectionParams {
+        alpha: 0.0,
+        pressure_gradient: PressureGradient::Corrected,
+        wall_surface: WallSurface::AboveFluid,
+        surface_walls: SurfaceWalls::Absent,
+        fs_wall_directions: FsWallDirections::Neumann,
+        gradient_stabilisation: 1.0,
+        preconditioner_reuse_steps: 10,
+        ..Default::default()
+    };
+    let case = SloshingSmall {
+        params: SloshingSmallParams { particles: 288, wall_offset: WallOffset::OnWall, ..Default::default() },
+    };
+    steps_on_case_allocate_nothing(&mut Projection::cisph2(params), &case, 0.002, 30, 60);
 }
 
 #[test]
