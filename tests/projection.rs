@@ -214,7 +214,7 @@ fn step_growth_factor_of_the_still_tank_with_and_without_the_gradient_term() {
 
 /// With the gradient term CISPH2 holds the still tank for 2 s with the corrected gradient and the water
 /// level wall rules of the sloshing runs (without it the mode above throws a particle up the wall near step
-/// 1800; max |u| measured 3.0e-5 m/s at 2 s with it).
+/// 1800; with it max |u| stays at round-off, 3.7e-13 m/s at 2 s).
 #[test]
 fn still_tank_stays_at_rest_cisph2_corrected_with_the_gradient_term() {
     let params: ProjectionParams = serde_yaml::from_str(
