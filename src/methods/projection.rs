@@ -1056,9 +1056,11 @@ impl Projection {
 
         let t3 = Instant::now();
         let kind = self.params.solver_kind(nu_k);
-        // keep the preconditioner while the unknowns are the same ones, for a limited age
-        let reuse = matches!(kind, SolverKind::Bicgstab { .. })
-            && self.prec_age < self.params.preconditioner_reuse_steps.saturating_sub(1)
+        // keep the preconditioner while the unknowns are the same ones, for a limited age (no bookkeeping
+        // at all unless a preconditioner may be kept)
+        let track = matches!(kind, SolverKind::Bicgstab { .. }) && self.params.preconditioner_reuse_steps > 1;
+        let reuse = track
+            && self.prec_age < self.params.preconditioner_reuse_steps - 1
             && self.prec_unknowns == self.unknowns;
         let sp = SolverParams {
             kind,
@@ -1071,6 +1073,7 @@ impl Projection {
         let solved = if nu_k > 0 {
             let first = self.solver.solve(&self.matrix, &self.rhs, &mut self.x, &sp);
             match (&first, reuse) {
+                _ if !track => {}
                 (Ok(info), false) => {
                     self.prec_unknowns.clear();
                     self.prec_unknowns.extend_from_slice(&self.unknowns);
