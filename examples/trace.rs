@@ -4,8 +4,9 @@
 //! e.g. `trace sloshing_small '{particles: 800}' cisph2 '{alpha: 0.0}' 0.002 3000 50`.
 //! A line is printed every EVERY steps, at every step whose largest acceleration exceeds ACCEL (env,
 //! in g; default 1) and at the failing step; the phase times at the end. `WATCH=i` lists particle i's
-//! neighbours after step 1. The still tank of docs/experiments.md: `trace still_water '{}' cisph2 '{…}'
-//! 0.002 1108 92` (`{wall_offset: lattice}` for the lattice walls).
+//! neighbours after step 1; `BOX='k0 k1 x0 x1 y0 y1'` lists every particle in the box after steps
+//! k0…k1. The still tank of docs/experiments.md: `trace still_water '{}' cisph2 '{…}' 0.002 1108 92`
+//! (`{wall_offset: lattice}` for the lattice walls).
 use isphr::core::particles::Kind;
 use isphr::experiment::registry;
 
@@ -26,6 +27,12 @@ fn main() {
     let every: u64 = arg(7, "50").parse().unwrap();
     let accel_g: f64 = std::env::var("ACCEL").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
     let watch: Option<usize> = std::env::var("WATCH").ok().and_then(|v| v.parse().ok());
+    // BOX='k0 k1 x0 x1 y0 y1': every particle in the box after each step k0..=k1
+    let dump_box: Option<(u64, u64, [f64; 4])> = std::env::var("BOX").ok().map(|v| {
+        let f: Vec<f64> = v.split_whitespace().map(|x| x.parse().expect("BOX: six numbers")).collect();
+        assert_eq!(f.len(), 6, "BOX: 'k0 k1 x0 x1 y0 y1'");
+        (f[0] as u64, f[1] as u64, [f[2], f[3], f[4], f[5]])
+    });
     let setup = case.setup().unwrap();
     let mut sys = setup.system(1);
     m.prepare(&mut sys).unwrap();
@@ -88,6 +95,25 @@ fn main() {
                 pmin / rgd,
                 pmax / rgd,
             );
+        }
+        if let Some((k0, k1, b)) = dump_box {
+            if (k0..=k1).contains(&k) {
+                let rgd = setup.physics.rho0 * g * setup.physics.l_ref;
+                for i in 0..p.len() {
+                    let [x, y] = p.pos[i];
+                    if x >= b[0] && x <= b[1] && y >= b[2] && y <= b[3] {
+                        println!(
+                            "  box {k} {i} {:?} ({x:.5}, {y:.5}) u ({:.4}, {:.4}) p/ρgL {:.4} fs {} ρ*/ρ0 {:.4}",
+                            p.kind[i],
+                            p.vel[i][0],
+                            p.vel[i][1],
+                            p.p[i] / rgd,
+                            p.free_surface[i],
+                            p.rho[i] / setup.physics.rho0
+                        );
+                    }
+                }
+            }
         }
         if let Some(w) = watch {
             if k == 1 {

@@ -594,3 +594,63 @@ fn hydrostatic_single_solve_with_dummies_in_the_rows() {
         }
     }
 }
+
+/// `spray_walls_zero`: a wet wall particle whose fluid neighbours were all free-surface particles at the
+/// last step takes p = 0 instead of a Neumann row. In the still tank with every wet wall in the rows
+/// (`wall_surface: none`, `surface_walls: absent`), those are side-wall particles above the water that see
+/// only the surface row. The rule must take exactly those out of the unknowns and leave the hydrostatic
+/// solution (§14.3, CISPH2, LU) exact on the fluid and on the walls that keep their rows: under `absent`
+/// no row reads a wall at p = 0.
+#[test]
+fn spray_walls_take_p_zero_and_keep_the_still_tank_exact() {
+    use isphr::core::particles::Kind;
+    let case = still_tank(800);
+    let setup = case.setup().unwrap();
+    let dt = 0.002 * setup.physics.t_ref();
+    let (rho0, g, d) = (case.params.rho0, case.params.g, case.params.depth);
+    let solve = |spray: bool| {
+        let mut sys = setup.system(1);
+        let params: ProjectionParams = serde_yaml::from_str(&format!(
+            "{{alpha: 0.0, solver: sparse_lu, wall_surface: none, surface_walls: absent, \
+             spray_walls_zero: {spray}}}"
+        ))
+        .unwrap();
+        let mut m = make("cisph2", params);
+        m.prepare(&mut sys).unwrap();
+        let flags_before = sys.particles.free_surface.clone();
+        m.predict_and_solve(&mut sys, dt).unwrap();
+        let unknowns: Vec<usize> = m.last_system().3.iter().map(|&i| i as usize).collect();
+        let p = &sys.particles;
+        let walls: Vec<usize> = unknowns.iter().copied().filter(|&i| p.kind[i] == Kind::Wall).collect();
+        // |p − ρg(y_s − y)| / ρgd over the unknowns and the surface row, y_s the surface row's height
+        let ys = (0..p.len()).filter(|&i| p.free_surface[i]).map(|i| p.pos[i][1]).fold(f64::MIN, f64::max);
+        let err = unknowns
+            .iter()
+            .copied()
+            .chain((0..p.len()).filter(|&i| p.free_surface[i]))
+            .map(|i| (p.p[i] - rho0 * g * (ys - p.pos[i][1])).abs() / (rho0 * g * d))
+            .fold(0.0, f64::max);
+        (walls, err, sys, flags_before)
+    };
+    let (with_rows, err_rows, sys, flags) = solve(false);
+    let (with_rule, err_rule, _, _) = solve(true);
+    let p = &sys.particles;
+    // the walls the rule is about: wet, every fluid neighbour flagged at the surface before the step
+    let spray: Vec<usize> = with_rows
+        .iter()
+        .copied()
+        .filter(|&w| sys.nbrs.of(w).iter().all(|&j| p.kind[j as usize] != Kind::Fluid || flags[j as usize]))
+        .collect();
+    eprintln!(
+        "spray walls: {} wall unknowns without the rule, {} with it ({:?} see only surface particles); \
+         hydrostatic error {err_rows:.3e} / {err_rule:.3e}",
+        with_rows.len(),
+        with_rule.len(),
+        spray
+    );
+    assert!(!spray.is_empty(), "the still tank has side-wall particles that see only the surface row");
+    let kept: Vec<usize> = with_rows.iter().copied().filter(|w| !spray.contains(w)).collect();
+    assert_eq!(with_rule, kept, "the rule removes exactly the walls that see only surface particles");
+    // both solves are exact to LU round-off (§14.3's 1e-8 bound, as in hydrostatic_single_solve)
+    assert!(err_rows < 1e-8 && err_rule < 1e-8, "{err_rows} {err_rule}");
+}

@@ -211,6 +211,55 @@ impl CsrMatrix {
         (self.row_offsets.capacity() - 1, nnz, self.row_scratch.capacity())
     }
 
+    /// The connected components of a square matrix's pattern (i and j joined when a_ij or a_ji is stored),
+    /// and the one least anchored to what the system left out: for each component C the anchoring is
+    /// Σ_{i∈C} |Σ_j a_ij| / Σ_{i∈C} |a_ii|. Rows that approximate a Laplacian or a Neumann condition sum to
+    /// zero unless a neighbour's value was moved to the right-hand side (a free-surface particle at p = 0),
+    /// so a component with anchoring 0 is singular (p fixed only up to a constant) and one with a tiny
+    /// anchoring is nearly so. For the message of a failed solve; allocates.
+    pub fn least_anchored_component(&self) -> Option<AnchoredComponent> {
+        let n = self.n_rows();
+        assert_eq!(n, self.n_cols, "not square");
+        if n == 0 {
+            return None;
+        }
+        fn root(parent: &mut [usize], mut i: usize) -> usize {
+            while parent[i] != i {
+                parent[i] = parent[parent[i]];
+                i = parent[i];
+            }
+            i
+        }
+        let mut parent: Vec<usize> = (0..n).collect();
+        for i in 0..n {
+            for &j in self.row(i).0 {
+                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                if a != b {
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+        let mut sums = vec![(0.0f64, 0.0f64); n]; // (Σ |row sum|, Σ |diagonal|) per root
+        let mut roots = Vec::with_capacity(n);
+        for i in 0..n {
+            let r = root(&mut parent, i);
+            roots.push(r);
+            let (cols, vals) = self.row(i);
+            let diag: f64 = cols.iter().zip(vals).filter(|(&c, _)| c == i).map(|(_, v)| v.abs()).sum();
+            sums[r].0 += vals.iter().sum::<f64>().abs();
+            sums[r].1 += diag;
+        }
+        let components = (0..n).filter(|&i| roots[i] == i).count();
+        let anchoring = |r: usize| if sums[r].1 > 0.0 { sums[r].0 / sums[r].1 } else { f64::INFINITY };
+        let worst =
+            (0..n).filter(|&i| roots[i] == i).min_by(|&a, &b| anchoring(a).total_cmp(&anchoring(b)))?;
+        Some(AnchoredComponent {
+            rows: (0..n).filter(|&i| roots[i] == worst).collect(),
+            anchoring: anchoring(worst),
+            components,
+        })
+    }
+
     /// y = A x.
     pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), self.n_cols, "x has the wrong length");
@@ -220,6 +269,17 @@ impl CsrMatrix {
             *y_i = cols.iter().zip(vals).map(|(&j, &a_ij)| a_ij * x[j]).sum();
         }
     }
+}
+
+/// What [`CsrMatrix::least_anchored_component`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnchoredComponent {
+    /// The rows of the least anchored component, ascending.
+    pub rows: Vec<usize>,
+    /// Σ |row sum| / Σ |diagonal| over those rows (0: singular for zero-sum rows).
+    pub anchoring: f64,
+    /// Number of connected components of the whole matrix.
+    pub components: usize,
 }
 
 /// Preconditioner M ≈ A of BiCGSTAB, built from the row-scaled matrix DA.
@@ -1067,6 +1127,36 @@ fn axpy(alpha: f64, u: &[f64], y: &mut [f64]) {
 mod tests {
     use super::*;
     use std::time::Instant;
+
+    #[test]
+    fn a_block_with_zero_row_sums_is_the_least_anchored_component() {
+        // rows 0–2: a 1D Laplacian held at p = 0 beyond row 0 (row sum 1 there); rows 3–5: the same with
+        // Neumann ends, every row summing to zero (singular); rows 6–7: held at both ends
+        let mut a = CsrMatrix::new(8);
+        a.push_row([(0, 2.0), (1, -1.0)]);
+        a.push_row([(0, -1.0), (1, 2.0), (2, -1.0)]);
+        a.push_row([(1, -1.0), (2, 1.0)]);
+        a.push_row([(3, 1.0), (4, -1.0)]);
+        a.push_row([(3, -1.0), (4, 2.0), (5, -1.0)]);
+        a.push_row([(4, -1.0), (5, 1.0)]);
+        a.push_row([(6, 2.0), (7, -1.0)]);
+        a.push_row([(6, -1.0), (7, 2.0)]);
+        let c = a.least_anchored_component().unwrap();
+        assert_eq!(c.components, 3);
+        assert_eq!(c.rows, vec![3, 4, 5]);
+        assert_eq!(c.anchoring, 0.0);
+        // without the singular block the weakest is rows 0–2: |1| / (2 + 2 + 1)
+        let mut b = CsrMatrix::new(5);
+        for r in [0, 1, 2, 6, 7] {
+            let (cols, vals) = a.row(r);
+            let shift = if r >= 6 { 3 } else { 0 };
+            b.push_row(cols.iter().zip(vals).map(|(&c, &v)| (c - shift, v)));
+        }
+        let c = b.least_anchored_component().unwrap();
+        assert_eq!((c.components, c.rows.clone()), (2, vec![0, 1, 2]));
+        assert!((c.anchoring - 0.2).abs() < 1e-15, "{}", c.anchoring);
+        assert_eq!(CsrMatrix::new(0).least_anchored_component(), None);
+    }
 
     /// Counts heap allocations per thread, so one test can check that BiCGSTAB allocates nothing while
     /// other tests run beside it.

@@ -282,6 +282,12 @@ pub struct ProjectionParams {
     /// all of them, or only the walls that carry a Neumann row (wet, not `wall_surface`) and their
     /// dummies [C, not in the paper].
     pub fs_wall_directions: FsWallDirections,
+    /// A wet wall particle whose fluid neighbours were all free-surface particles at the last step (spray
+    /// or a thin film running up a wall) takes p = 0 like a `wall_surface` wall instead of a Neumann row.
+    /// Such walls form small blocks anchored only through p = 0 neighbours, along which a linear ramp
+    /// of p is nearly free (Ma's gradient is exact for it and n·∇p of a ramp along the wall is zero):
+    /// a lone particle beside the wall then reads 10⁶ ρgL (violent sloshing, ISPH) [C, not in the paper].
+    pub spray_walls_zero: bool,
     /// Whether the rows read the dummy particles: none (default, §8.1) or extrapolated (§8.3's dummy
     /// pressure in terms of the wall unknown) [C, not in the paper].
     pub dummy_rows: DummyRows,
@@ -328,6 +334,7 @@ impl Default for ProjectionParams {
             wall_surface: WallSurface::Density,
             surface_walls: SurfaceWalls::Zero,
             fs_wall_directions: FsWallDirections::All,
+            spray_walls_zero: false,
             dummy_rows: DummyRows::None,
             shifting: Shifting::None,
             shifting_a: 2.0,
@@ -743,6 +750,7 @@ impl Projection {
         {
             let p = &sys.particles;
             let (wall_surface, threshold) = (self.params.wall_surface, self.params.fs_rho_threshold);
+            let spray = self.params.spray_walls_zero;
             let (nbrs, rho_ratio) = (&sys.nbrs, &self.rho_ratio);
             // (in Ma's stencils, at the surface)
             let one = |i: usize| -> (bool, bool) {
@@ -751,6 +759,15 @@ impl Projection {
                     Kind::Wall => {
                         if !nbrs.of(i).iter().any(|&j| p.kind[j as usize] == Kind::Fluid) {
                             return (false, false);
+                        }
+                        if spray
+                            && !nbrs
+                                .of(i)
+                                .iter()
+                                .any(|&j| p.kind[j as usize] == Kind::Fluid && !p.free_surface[j as usize])
+                        {
+                            // every fluid neighbour was at the surface at the last step
+                            return (!absent, true);
                         }
                         let surface = match wall_surface {
                             WallSurface::None => false,
@@ -1101,7 +1118,10 @@ impl Projection {
                 other => other.map_err(|e| e.to_string()),
             };
             Some(result.map_err(|reason| StepError::Solver {
-                reason,
+                reason: format!(
+                    "{reason}; {}",
+                    describe_least_anchored(&self.matrix, &self.unknowns, &p.pos)
+                ),
                 step: sys.step,
                 t_tilde: sys.t_tilde(),
             })?)
@@ -1122,7 +1142,10 @@ impl Projection {
                 r = self.solver.solve(&self.matrix, &self.rhs_alpha, &mut self.x_alpha, &lu);
             }
             alpha_solve = Some(r.map_err(|e| StepError::Solver {
-                reason: format!("α part: {e}"),
+                reason: format!(
+                    "α part: {e}; {}",
+                    describe_least_anchored(&self.matrix, &self.unknowns, &sys.particles.pos)
+                ),
                 step: sys.step,
                 t_tilde: sys.t_tilde(),
             })?);
@@ -1384,6 +1407,50 @@ impl Projection {
     fn split_active(&self) -> bool {
         self.params.density_correction == DensityCorrection::Position && self.params.alpha != 0.0
     }
+}
+
+/// For the message of a failed pressure solve: the least anchored connected component of the system
+/// ([`CsrMatrix::least_anchored_component`]) with its size and where its particles are, and the row whose
+/// diagonal is smallest against its largest entry, with its particle.
+fn describe_least_anchored(a: &CsrMatrix, unknowns: &[u32], pos: &[[f64; 2]]) -> String {
+    let Some(c) = a.least_anchored_component() else {
+        return "no unknowns".into();
+    };
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for &r in &c.rows {
+        let x = pos[unknowns[r] as usize];
+        for d in 0..2 {
+            lo[d] = lo[d].min(x[d]);
+            hi[d] = hi[d].max(x[d]);
+        }
+    }
+    // the row whose diagonal is smallest against its largest entry
+    let (mut weak, mut weak_ratio) = (0, f64::INFINITY);
+    for r in 0..a.n_rows() {
+        let (cols, vals) = a.row(r);
+        let big = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let diag: f64 = cols.iter().zip(vals).filter(|(&c, _)| c == r).map(|(_, v)| v.abs()).sum();
+        let ratio = if big > 0.0 { diag / big } else { 0.0 };
+        if ratio < weak_ratio {
+            (weak, weak_ratio) = (r, ratio);
+        }
+    }
+    let w = unknowns[weak] as usize;
+    format!(
+        "least anchored of the system's {} connected components: {} unknowns at x {:.4}…{:.4}, y {:.4}…{:.4} m, \
+         anchoring Σ|row sum|/Σ|diagonal| = {:.3e} (0: no free-surface neighbour, singular); weakest diagonal \
+         |a_ii|/max_j |a_ij| = {:.3e} at particle {w} ({:.4}, {:.4})",
+        c.components,
+        c.rows.len(),
+        lo[0],
+        hi[0],
+        lo[1],
+        hi[1],
+        c.anchoring,
+        weak_ratio,
+        pos[w][0],
+        pos[w][1]
+    )
 }
 
 impl Method for Projection {
