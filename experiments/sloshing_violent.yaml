@@ -23,7 +23,7 @@ case:
 # t~ = 14.9; with α = 0.1 but without the spray rule it lasts to t~ = 52.2 (ISPH 18.1), both ending on a
 # solve that does not converge; ISPH with rtol 1e-8 goes on to t~ = 38.5, where one spray particle beside
 # the wall gives its wall particles 1e6 ρgL. With all of it ISPH and CISPH2 run the 10 periods at
-# M = 2880; CISPH2 at M = 4500 leaves the tank at t~ = 12.9, and at dt~ = 0.002 (M = 2880) at 65.7; ISPH_R
+# M = 2880 (ISPH also at 4500); CISPH2 at M = 4500 leaves the tank at t~ = 12.9, and at dt~ = 0.002 (M = 2880) at 65.7; ISPH_R
 # leaves at t~ = 18.9 (docs/experiments.md, "α = 0.1 with the gradient term").
 methods:
   - {name: wcsph, axes: {dt: [0.000313]}}
