@@ -244,10 +244,8 @@ impl CsrMatrix {
         for i in 0..n {
             let r = root(&mut parent, i);
             roots.push(r);
-            let (cols, vals) = self.row(i);
-            let diag: f64 = cols.iter().zip(vals).filter(|(&c, _)| c == i).map(|(_, v)| v.abs()).sum();
-            sums[r].0 += vals.iter().sum::<f64>().abs();
-            sums[r].1 += diag;
+            sums[r].0 += self.row(i).1.iter().sum::<f64>().abs();
+            sums[r].1 += self.abs_diagonal(i);
         }
         let components = (0..n).filter(|&i| roots[i] == i).count();
         let anchoring = |r: usize| if sums[r].1 > 0.0 { sums[r].0 / sums[r].1 } else { f64::INFINITY };
@@ -258,6 +256,22 @@ impl CsrMatrix {
             anchoring: anchoring(worst),
             components,
         })
+    }
+
+    /// The row whose |a_ii| is smallest against its largest |a_ij|, with that ratio (0 for a row without a
+    /// stored diagonal); None for no rows. For the message of a failed solve.
+    pub fn weakest_diagonal(&self) -> Option<(usize, f64)> {
+        (0..self.n_rows())
+            .map(|i| {
+                let big = self.row(i).1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                (i, if big > 0.0 { self.abs_diagonal(i) / big } else { 0.0 })
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
+    /// |a_ii|, 0 if not stored.
+    fn abs_diagonal(&self, i: usize) -> f64 {
+        diagonal_position(self, i).map_or(0.0, |k| self.values[k].abs())
     }
 
     /// y = A x.
@@ -1156,6 +1170,13 @@ mod tests {
         assert_eq!((c.components, c.rows.clone()), (2, vec![0, 1, 2]));
         assert!((c.anchoring - 0.2).abs() < 1e-15, "{}", c.anchoring);
         assert_eq!(CsrMatrix::new(0).least_anchored_component(), None);
+        // every row of `a` has its diagonal as its largest entry; a row with a small one is found
+        assert_eq!(a.weakest_diagonal(), Some((0, 1.0)));
+        let mut w = CsrMatrix::new(2);
+        w.push_row([(0, -1.0), (1, 2.0)]);
+        w.push_row([(0, 0.25), (1, -1.0)]);
+        assert_eq!(w.weakest_diagonal(), Some((0, 0.5)));
+        assert_eq!(CsrMatrix::new(0).weakest_diagonal(), None);
     }
 
     /// Counts heap allocations per thread, so one test can check that BiCGSTAB allocates nothing while

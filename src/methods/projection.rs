@@ -760,25 +760,23 @@ impl Projection {
                         if !nbrs.of(i).iter().any(|&j| p.kind[j as usize] == Kind::Fluid) {
                             return (false, false);
                         }
-                        if spray
+                        // `spray_walls_zero`: every fluid neighbour was at the surface at the last step
+                        let spray_only = spray
                             && !nbrs
                                 .of(i)
                                 .iter()
-                                .any(|&j| p.kind[j as usize] == Kind::Fluid && !p.free_surface[j as usize])
-                        {
-                            // every fluid neighbour was at the surface at the last step
-                            return (!absent, true);
-                        }
-                        let surface = match wall_surface {
-                            WallSurface::None => false,
-                            WallSurface::Density => rho_ratio[i] <= threshold,
-                            WallSurface::AboveFluid => !nbrs.of(i).iter().any(|&j| {
-                                let q = p.pos[j as usize];
-                                let xi = p.pos[i];
-                                p.kind[j as usize] == Kind::Fluid
-                                    && (q[0] - xi[0]) * up[0] + (q[1] - xi[1]) * up[1] > 0.0
-                            }),
-                        };
+                                .any(|&j| p.kind[j as usize] == Kind::Fluid && !p.free_surface[j as usize]);
+                        let surface = spray_only
+                            || match wall_surface {
+                                WallSurface::None => false,
+                                WallSurface::Density => rho_ratio[i] <= threshold,
+                                WallSurface::AboveFluid => !nbrs.of(i).iter().any(|&j| {
+                                    let q = p.pos[j as usize];
+                                    let xi = p.pos[i];
+                                    p.kind[j as usize] == Kind::Fluid
+                                        && (q[0] - xi[0]) * up[0] + (q[1] - xi[1]) * up[1] > 0.0
+                                }),
+                            };
                         (!(absent && surface), surface)
                     }
                     Kind::Dummy => (false, false),
@@ -1424,17 +1422,7 @@ fn describe_least_anchored(a: &CsrMatrix, unknowns: &[u32], pos: &[[f64; 2]]) ->
             hi[d] = hi[d].max(x[d]);
         }
     }
-    // the row whose diagonal is smallest against its largest entry
-    let (mut weak, mut weak_ratio) = (0, f64::INFINITY);
-    for r in 0..a.n_rows() {
-        let (cols, vals) = a.row(r);
-        let big = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let diag: f64 = cols.iter().zip(vals).filter(|(&c, _)| c == r).map(|(_, v)| v.abs()).sum();
-        let ratio = if big > 0.0 { diag / big } else { 0.0 };
-        if ratio < weak_ratio {
-            (weak, weak_ratio) = (r, ratio);
-        }
-    }
+    let (weak, weak_ratio) = a.weakest_diagonal().expect("rows exist where a component does");
     let w = unknowns[weak] as usize;
     format!(
         "least anchored of the system's {} connected components: {} unknowns at x {:.4}…{:.4}, y {:.4}…{:.4} m, \
