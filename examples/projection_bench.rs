@@ -4,6 +4,9 @@
 //!
 //! cargo run --release --example projection_bench -- [method=cisph2] [M=7200] [steps=20] [threads=2]
 //! [reps=5]
+//!
+//! Environment: REUSE=k (`preconditioner_reuse_steps`), ILU_BLOCKS=b (`ilu_blocks`), SHIFT=1 (Lind et al.'s
+//! shifting, as in the benchmark files), EVERY=k (iterations per solve over each k steps), ORDER (below).
 
 use std::time::Instant;
 
@@ -23,13 +26,34 @@ fn main() {
     pool.install(|| run(&method, m, steps, threads, reps));
 }
 
+/// ILU_BLOCKS=b: ILU(0) in b diagonal blocks (`ilu_blocks`), default 1.
+fn ilu_blocks() -> u32 {
+    std::env::var("ILU_BLOCKS").ok().map_or(1, |v| v.parse().expect("ILU_BLOCKS: a count"))
+}
+
 fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     let case = DamBreak { params: DamBreakParams { particles: m, top_wall: true, ..Default::default() } };
     let setup = case.setup().unwrap();
     let mut sys = setup.system(threads);
     // REUSE=k: keep the preconditioner up to k steps (`preconditioner_reuse_steps`)
     let reuse = std::env::var("REUSE").ok().map_or(1, |v| v.parse().expect("REUSE: a step count"));
-    let pp = ProjectionParams { alpha: 0.0, preconditioner_reuse_steps: reuse, ..Default::default() };
+    // ILU_BLOCKS=b: ILU(0) in b diagonal blocks (`ilu_blocks`)
+    let blocks = ilu_blocks();
+    let pp = ProjectionParams {
+        alpha: 0.0,
+        preconditioner_reuse_steps: reuse,
+        ilu_blocks: blocks,
+        // SHIFT=1: Lind et al.'s particle shifting, as in experiments/bench_projection.yaml
+        shifting: if std::env::var("SHIFT").is_ok_and(|v| v == "1") {
+            isphr::methods::projection::Shifting::Lind2012
+        } else {
+            isphr::methods::projection::Shifting::None
+        },
+        ..Default::default()
+    };
+    // EVERY=k: print the iterations per solve over each k steps
+    let every: u64 = std::env::var("EVERY").ok().map_or(0, |v| v.parse().expect("EVERY: a step count"));
+    let mut it_window = 0u64;
     let mut proj = if method == "isph" { Projection::isph(pp) } else { Projection::cisph2(pp) };
     let mut isphr = IsphR::new(IsphRParams { projection: pp, ..Default::default() });
     let is_r = method == "isph_r";
@@ -52,6 +76,15 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
                 ta += info.t_assembly;
                 ts += info.t_solve;
                 it += info.solver_iterations as u64;
+                it_window += info.solver_iterations as u64;
+                if every > 0 && k % every == 0 {
+                    println!(
+                        "steps {}..{k}: {:.1} iterations/solve",
+                        k + 1 - every,
+                        it_window as f64 / every as f64
+                    );
+                    it_window = 0;
+                }
             }
             Err(e) => {
                 println!("step {k}: {e}");
@@ -125,6 +158,7 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
             max_iters: 1000,
             row_scaling: true,
             reuse_preconditioner: false,
+            ilu_blocks: ilu_blocks(),
         };
         let mut best = f64::INFINITY;
         let mut info = None;
@@ -309,6 +343,7 @@ fn reorder_trial(
         max_iters: 1000,
         row_scaling: true,
         reuse_preconditioner: false,
+        ilu_blocks: ilu_blocks(),
     };
     for (name, m, rhs, guess) in [("as run", a, b, x0), (order, &pa, &pb[..], &px0[..])] {
         let mut x = guess.to_vec();

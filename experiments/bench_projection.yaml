@@ -9,9 +9,10 @@ case:
 # alpha: 0 (divergence-free PPE): α = 0.1 diverges in this reconstruction (docs/experiments.md)
 # shifting: lind2012, as in experiments/table1.yaml: without it both runs stop on a physics failure
 # before t~ = 2 (docs/experiments.md)
+# ilu_blocks: 2: the pressure solve's ILU(0) in two blocks, one per core (same tolerance; default 1)
 methods:
-  - {name: isph, params: {alpha: 0.0, shifting: lind2012}}
-  - {name: cisph2, params: {alpha: 0.0, shifting: lind2012}}
+  - {name: isph, params: {alpha: 0.0, shifting: lind2012, ilu_blocks: 2}}
+  - {name: cisph2, params: {alpha: 0.0, shifting: lind2012, ilu_blocks: 2}}
 t_end: 4.0
 outputs:
   interval: 0.002   # every step, so the p2 roughness of dam break B comes out too

@@ -108,9 +108,13 @@ fn steps_on_case_allocate_nothing(
 fn cisph2_steps_allocate_nothing_once_warm() {
     let params = ProjectionParams { alpha: 0.0, ..Default::default() };
     projection_steps_allocate_nothing(&mut Projection::cisph2(params), 0.002, 30, 60);
-    // with particle shifting, and the α split's second solve
-    let params =
-        ProjectionParams { shifting: Shifting::Lind2012, shifting_tensile_r: 0.2, ..Default::default() };
+    // with particle shifting, the α split's second solve, and ILU(0) in blocks over unknowns numbered by x
+    let params = ProjectionParams {
+        shifting: Shifting::Lind2012,
+        shifting_tensile_r: 0.2,
+        ilu_blocks: 2,
+        ..Default::default()
+    };
     projection_steps_allocate_nothing(&mut Projection::cisph2(params), 0.002, 30, 60);
     // the small sloshing's configuration with the particle-scale gradient term, on its case, and with
     // the preconditioner kept across steps

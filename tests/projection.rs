@@ -39,16 +39,40 @@ fn still_tank(particles: usize) -> StillWater {
 /// wall carries its Neumann row (`wall_surface: none`): the default p = 0 on the wall particles beside the
 /// surface (`density`) is a boundary condition of its own, not exact for linear p (1.75e-1 with CISPH2).
 fn hydrostatic_error(name: &str, solver: &str) -> (f64, usize) {
+    let (err, unknowns, _) = hydrostatic_solve(name, &format!("solver: {solver}"));
+    (err, unknowns)
+}
+
+/// [`hydrostatic_error`] with the method's keys `extra` (YAML), and the pressures.
+fn hydrostatic_solve(name: &str, extra: &str) -> (f64, usize, Vec<f64>) {
     let case = still_tank(800);
     let setup = case.setup().unwrap();
     let mut sys = setup.system(2);
     let params: ProjectionParams =
-        serde_yaml::from_str(&format!("{{alpha: 0.0, solver: {solver}, wall_surface: none}}")).unwrap();
+        serde_yaml::from_str(&format!("{{alpha: 0.0, wall_surface: none, {extra}}}")).unwrap();
     let mut m = make(name, params);
     m.prepare(&mut sys).unwrap();
     let dt = 0.002 * setup.physics.t_ref();
     m.predict_and_solve(&mut sys, dt).unwrap();
-    (hydrostatic_max_error(&sys, case.params.rho0, case.params.g, case.params.depth), m.last_solve().unknowns)
+    let err = hydrostatic_max_error(&sys, case.params.rho0, case.params.g, case.params.depth);
+    (err, m.last_solve().unknowns, sys.particles.p.clone())
+}
+
+/// `ilu_blocks`: with the unknowns numbered left to right and ILU(0) in 3 blocks, BiCGSTAB still solves
+/// the hydrostatic system (CISPH2, exact for linear p): the same unknowns, and the pressure of every
+/// particle within the solver tolerance of the one-block solve (rtol 1e-10 relative to ‖B‖).
+#[test]
+fn hydrostatic_single_solve_with_ilu_in_blocks() {
+    let (err_1, unknowns_1, p_1) = hydrostatic_solve("cisph2", "solver: bicgstab_ilu0");
+    let (err_3, unknowns_3, p_3) = hydrostatic_solve("cisph2", "solver: bicgstab_ilu0, ilu_blocks: 3");
+    eprintln!("hydrostatic single solve cisph2, ILU(0) in 1 / 3 blocks: {err_1:.3e} / {err_3:.3e}");
+    assert_eq!(unknowns_1, unknowns_3);
+    // §14.3's bound, as for the one-block solve (1.4e-10) and LU
+    assert!(err_3 < 1e-8, "{err_3}");
+    let p_bottom = p_1.iter().fold(0.0f64, |m, &p| m.max(p.abs()));
+    let diff = p_1.iter().zip(&p_3).map(|(a, b)| (a - b).abs()).fold(0.0f64, f64::max);
+    eprintln!("largest difference {:.3e} of the bottom pressure", diff / p_bottom);
+    assert!(diff <= 1e-8 * p_bottom, "largest difference {diff:e} Pa against {p_bottom:e} Pa");
 }
 
 /// §14.3: with α = 0, rows exact for linear p (CISPH2's corrected Laplacian, Ma's wall rows) and p = 0 on

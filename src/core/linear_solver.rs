@@ -343,6 +343,11 @@ pub struct SolverParams {
     /// approximates an earlier DA, which changes the iteration count, not the tolerance met. Ignored by LU.
     /// Default false.
     pub reuse_preconditioner: bool,
+    /// BiCGSTAB with ILU(0): factor DA in this many diagonal blocks of consecutive rows (about as many
+    /// stored entries each), dropping the entries that couple blocks (block Jacobi). The blocks are factored
+    /// and applied in parallel when the solver is parallel, and the result does not depend on the thread
+    /// count; more blocks is a weaker preconditioner (more iterations). 1 is plain ILU(0). Default 1.
+    pub ilu_blocks: u32,
 }
 
 impl Default for SolverParams {
@@ -353,6 +358,7 @@ impl Default for SolverParams {
             max_iters: 1000,
             row_scaling: true,
             reuse_preconditioner: false,
+            ilu_blocks: 1,
         }
     }
 }
@@ -427,11 +433,32 @@ struct Krylov {
 /// Factored preconditioner of DA.
 #[derive(Default)]
 struct PreconditionerFactors {
-    /// ILU(0): strict lower part holds L (unit diagonal implied), the rest U, in the CSR order of A.
-    ilu_values: Vec<f64>,
-    /// ILU(0) for the sweeps: row i of L (strict lower part) at `l_off[i]..l_off[i + 1]` of `l_cols`,
-    /// `l_vals`; row n − 1 − q of U (strict upper part) at `u_off[q]..u_off[q + 1]` of `u_cols`, `u_vals`;
-    /// u_ii in `u_diag`.
+    /// ILU(0), one factorisation per diagonal block of rows (block Jacobi; one block is plain ILU(0)).
+    /// Only the first `ilu_blocks` entries are in use; the rest keep their storage for a later call.
+    ilu: Vec<IluBlock>,
+    /// Blocks of the current ILU(0) factorisation.
+    ilu_blocks: usize,
+    /// Jacobi: 1 / (DA)_ii.
+    inv_diag: Vec<f64>,
+}
+
+/// ILU(0) of one diagonal block, rows and columns `r0..r1` of DA; entries coupling it to other blocks are
+/// dropped. Positions are local: entry k of the block is CSR entry `offsets[r0] + k`, column c is `c − r0`.
+#[derive(Default)]
+struct IluBlock {
+    r0: usize,
+    r1: usize,
+    /// The block's CSR values (then 8 spare slots): strict lower part L (unit diagonal implied), the rest U.
+    values: Vec<f64>,
+    /// Per row: first entry inside the block, the diagonal, one past the last entry inside the block.
+    lo: Vec<u32>,
+    diag: Vec<u32>,
+    hi: Vec<u32>,
+    /// Column → position in the current row, a spare slot elsewhere (factorisation only).
+    position_of_col: Vec<u32>,
+    /// For the sweeps: row i of L (strict lower part) at `l_off[i]..l_off[i + 1]` of `l_cols`, `l_vals`;
+    /// row n − 1 − q of U (strict upper part) at `u_off[q]..u_off[q + 1]` of `u_cols`, `u_vals`; u_ii in
+    /// `u_diag`. Local indices.
     l_off: Vec<u32>,
     l_cols: Vec<u32>,
     l_vals: Vec<f64>,
@@ -439,12 +466,6 @@ struct PreconditionerFactors {
     u_cols: Vec<u32>,
     u_vals: Vec<f64>,
     u_diag: Vec<f64>,
-    /// Position of a_ii in the CSR arrays.
-    diag_pos: Vec<usize>,
-    /// Column → position in the current row, the spare slot `nnz` elsewhere (ILU(0) factorisation only).
-    position_of_col: Vec<u32>,
-    /// Jacobi: 1 / (DA)_ii.
-    inv_diag: Vec<f64>,
 }
 
 /// faer LU state kept between calls.
@@ -475,8 +496,8 @@ pub struct LinearSolver {
     scaling: RowScaling,
     krylov: Krylov,
     factors: PreconditionerFactors,
-    /// Kind and size of the preconditioner in `factors`, if one was built.
-    factored: Option<(Preconditioner, usize)>,
+    /// Kind, size and ILU(0) block count of the preconditioner in `factors`, if one was built.
+    factored: Option<(Preconditioner, usize, u32)>,
     /// Preconditioners built so far (reused ones not counted).
     preconditioner_builds: u64,
     lu: SparseLuCache,
@@ -511,11 +532,13 @@ impl LinearSolver {
             self.cols.extend(a.col_indices().iter().map(|&c| c as u32));
             best[0] = best[0].min(t.elapsed().as_secs_f64());
             let t = std::time::Instant::now();
-            self.factors.factor(a, &self.cols, &self.scaling.values, Preconditioner::Ilu0).expect("ilu(0)");
-            self.factored = Some((Preconditioner::Ilu0, n));
+            self.factors
+                .factor(a, &self.cols, &self.scaling.values, Preconditioner::Ilu0, 1, false)
+                .expect("ilu(0)");
+            self.factored = Some((Preconditioner::Ilu0, n, 1));
             best[1] = best[1].min(t.elapsed().as_secs_f64());
             let t = std::time::Instant::now();
-            self.factors.apply(Preconditioner::Ilu0, &self.krylov.r, &mut self.krylov.p_hat);
+            self.factors.apply(Preconditioner::Ilu0, &self.krylov.r, &mut self.krylov.p_hat, false);
             best[2] = best[2].min(t.elapsed().as_secs_f64());
             let ops = Ops { a, cols: &self.cols, parallel: self.parallel };
             let t = std::time::Instant::now();
@@ -581,11 +604,14 @@ impl LinearSolver {
         let iterations = match params.kind {
             SolverKind::SparseLu => self.sparse_lu_solves(a, b, x, tol, params.max_iters)?,
             SolverKind::Bicgstab { preconditioner } => {
-                let keep = params.reuse_preconditioner && self.factored == Some((preconditioner, n));
+                let blocks = params.ilu_blocks.max(1);
+                let key = Some((preconditioner, n, blocks));
+                let keep = params.reuse_preconditioner && self.factored == key;
                 if !keep {
                     self.factored = None;
-                    self.factors.factor(a, &self.cols, &self.scaling.values, preconditioner)?;
-                    self.factored = Some((preconditioner, n));
+                    let (values, par) = (&self.scaling.values, self.parallel);
+                    self.factors.factor(a, &self.cols, values, preconditioner, blocks as usize, par)?;
+                    self.factored = key;
                     self.preconditioner_builds += 1;
                 }
                 bicgstab(
@@ -751,13 +777,16 @@ impl Krylov {
 }
 
 impl PreconditionerFactors {
-    /// Builds M from the scaled values `da` (CSR order of `a`).
+    /// Builds M from the scaled values `da` (CSR order of `a`); ILU(0) in `blocks` diagonal blocks of rows
+    /// (as many stored entries each as the rows allow), factored in parallel if `parallel`.
     fn factor(
         &mut self,
         a: &CsrMatrix,
         cols32: &[u32],
         da: &[f64],
         kind: Preconditioner,
+        blocks: usize,
+        parallel: bool,
     ) -> Result<(), SolveError> {
         let n = a.n_rows();
         match kind {
@@ -776,59 +805,157 @@ impl PreconditionerFactors {
                 }
                 Ok(())
             }
-            Preconditioner::Ilu0 => self.factor_ilu0(a, cols32, da),
+            Preconditioner::Ilu0 => {
+                assert!(a.nnz() + 8 <= u32::MAX as usize, "too many stored entries for u32 positions");
+                let blocks = blocks.clamp(1, n.max(1));
+                if self.ilu.len() < blocks {
+                    self.ilu.resize_with(blocks, IluBlock::default);
+                }
+                // block b starts at the first row whose entries begin at or after b/blocks of them
+                let offsets = a.row_offsets();
+                let nnz = a.nnz();
+                let mut r0 = 0;
+                for (b, block) in self.ilu[..blocks].iter_mut().enumerate() {
+                    let r1 = if b + 1 == blocks {
+                        n
+                    } else {
+                        let target = (b + 1) * nnz / blocks;
+                        offsets.partition_point(|&o| o < target).clamp(r0, n)
+                    };
+                    (block.r0, block.r1) = (r0, r1);
+                    r0 = r1;
+                }
+                self.ilu_blocks = blocks;
+                factor_blocks(&mut self.ilu[..blocks], a, cols32, da, parallel)
+            }
         }
     }
 
-    /// ILU(0), IKJ order: for each row i and each k < i stored in it, l_ik = a_ik / u_kk, then
-    /// a_ij ← a_ij − l_ik u_kj for the j > k stored in both rows i and k.
+    /// z = M⁻¹ y, the ILU(0) blocks in parallel if `parallel`.
+    fn apply(&self, kind: Preconditioner, y: &[f64], z: &mut [f64], parallel: bool) {
+        match kind {
+            Preconditioner::None => z.copy_from_slice(y),
+            Preconditioner::Jacobi => {
+                z.iter_mut().zip(y).zip(&self.inv_diag).for_each(|((z_i, y_i), d)| *z_i = d * y_i)
+            }
+            Preconditioner::Ilu0 => apply_blocks(&self.ilu[..self.ilu_blocks], y, z, 0, parallel),
+        }
+    }
+}
+
+/// Factors `blocks` (rows set), halving the list over `rayon::join` if `parallel`; the first error in
+/// row order wins.
+fn factor_blocks(
+    blocks: &mut [IluBlock],
+    a: &CsrMatrix,
+    cols32: &[u32],
+    da: &[f64],
+    parallel: bool,
+) -> Result<(), SolveError> {
+    if blocks.len() == 1 {
+        return blocks[0].factor(a, cols32, da);
+    }
+    let (left, right) = blocks.split_at_mut(blocks.len() / 2);
+    if parallel {
+        let (l, r) = rayon::join(
+            || factor_blocks(left, a, cols32, da, true),
+            || factor_blocks(right, a, cols32, da, true),
+        );
+        l.and(r)
+    } else {
+        factor_blocks(left, a, cols32, da, false)?;
+        factor_blocks(right, a, cols32, da, false)
+    }
+}
+
+/// z = M⁻¹ y over `blocks`, whose first row is `first` (rows of `y`, `z` start there).
+fn apply_blocks(blocks: &[IluBlock], y: &[f64], z: &mut [f64], first: usize, parallel: bool) {
+    if blocks.len() == 1 {
+        let b = &blocks[0];
+        return b.apply(&y[b.r0 - first..b.r1 - first], &mut z[b.r0 - first..b.r1 - first]);
+    }
+    let (left, right) = blocks.split_at(blocks.len() / 2);
+    let mid = right[0].r0 - first;
+    let (y_l, y_r) = y.split_at(mid);
+    let (z_l, z_r) = z.split_at_mut(mid);
+    if parallel {
+        rayon::join(
+            || apply_blocks(left, y_l, z_l, first, true),
+            || apply_blocks(right, y_r, z_r, first + mid, true),
+        );
+    } else {
+        apply_blocks(left, y_l, z_l, first, false);
+        apply_blocks(right, y_r, z_r, first + mid, false);
+    }
+}
+
+impl IluBlock {
+    /// ILU(0) of the block, IKJ order: for each row i and each k < i stored in it and in the block,
+    /// l_ik = a_ik / u_kk, then a_ij ← a_ij − l_ik u_kj for the j > k stored in both rows i and k and in
+    /// the block. Rows are in canonical form (sorted columns), so a row's entries in the block are one run.
     ///
     /// `position_of_col` points every column c outside row i at one of 8 spare slots past the last entry
     /// (nnz + c mod 8), so the update runs without a branch and consecutive misses rarely wait on each
     /// other's store; the spare slots are never read.
-    fn factor_ilu0(&mut self, a: &CsrMatrix, cols32: &[u32], da: &[f64]) -> Result<(), SolveError> {
-        let n = a.n_rows();
-        let nnz = a.nnz();
-        assert!(nnz + 8 <= u32::MAX as usize, "too many stored entries for u32 positions");
-        let (offsets, cols) = (a.row_offsets(), a.col_indices());
-        self.ilu_values.clear();
-        self.ilu_values.extend_from_slice(da);
-        self.ilu_values.extend([0.0; 8]);
-        self.diag_pos.resize(n, 0);
-        for i in 0..n {
-            self.diag_pos[i] = diagonal_position(a, i)
-                .ok_or(SolveError::Singular { index: i, what: "zero pivot (ilu(0) preconditioner)" })?;
+    fn factor(&mut self, a: &CsrMatrix, cols32: &[u32], da: &[f64]) -> Result<(), SolveError> {
+        let (r0, r1) = (self.r0, self.r1);
+        let m = r1 - r0;
+        let offsets = a.row_offsets();
+        let base = offsets[r0];
+        let nnz = offsets[r1] - base;
+        let cols = &cols32[base..offsets[r1]];
+        self.values.clear();
+        self.values.extend_from_slice(&da[base..offsets[r1]]);
+        self.values.extend([0.0; 8]);
+        for v in [&mut self.lo, &mut self.diag, &mut self.hi] {
+            v.resize(m, 0);
         }
-        let spare = |c: u32| nnz as u32 + (c & 7);
+        for li in 0..m {
+            let i = r0 + li;
+            let row = &cols[offsets[i] - base..offsets[i + 1] - base];
+            let start = (offsets[i] - base) as u32;
+            let d = diagonal_position(a, i)
+                .ok_or(SolveError::Singular { index: i, what: "zero pivot (ilu(0) preconditioner)" })?;
+            self.lo[li] = start + row.partition_point(|&c| (c as usize) < r0) as u32;
+            self.diag[li] = (d - base) as u32;
+            self.hi[li] = start + row.partition_point(|&c| (c as usize) < r1) as u32;
+        }
+        let spare = |lc: u32| nnz as u32 + (lc & 7);
         self.position_of_col.clear();
-        self.position_of_col.extend((0..n as u32).map(spare));
-        let lu = &mut self.ilu_values;
+        self.position_of_col.extend((0..m as u32).map(spare));
+        let lu = &mut self.values;
         let pos = &mut self.position_of_col;
-        for i in 0..n {
-            let row = offsets[i]..offsets[i + 1];
+        let (lo, diag, hi) = (&self.lo, &self.diag, &self.hi);
+        let r0_32 = r0 as u32;
+        for li in 0..m {
+            let row = lo[li] as usize..hi[li] as usize;
             for k in row.clone() {
-                pos[cols32[k] as usize] = k as u32;
+                pos[(cols[k] - r0_32) as usize] = k as u32;
             }
-            for k in offsets[i]..self.diag_pos[i] {
-                let c = cols32[k] as usize;
-                let l_ic = lu[k] / lu[self.diag_pos[c]];
+            for k in lo[li] as usize..diag[li] as usize {
+                let c = (cols[k] - r0_32) as usize;
+                let l_ic = lu[k] / lu[diag[c] as usize];
                 lu[k] = l_ic;
-                let upper = self.diag_pos[c] + 1..offsets[c + 1];
-                for (&col, m) in cols32[upper.clone()].iter().zip(upper) {
-                    let w = pos[col as usize] as usize;
-                    lu[w] -= l_ic * lu[m];
+                let upper = diag[c] as usize + 1..hi[c] as usize;
+                for (&col, q) in cols[upper.clone()].iter().zip(upper) {
+                    let w = pos[(col - r0_32) as usize] as usize;
+                    lu[w] -= l_ic * lu[q];
                 }
             }
             for k in row {
-                pos[cols32[k] as usize] = spare(cols32[k]);
+                let lc = cols[k] - r0_32;
+                pos[lc as usize] = spare(lc);
             }
-            let u_ii = lu[self.diag_pos[i]];
+            let u_ii = lu[diag[li] as usize];
             if u_ii == 0.0 || !u_ii.is_finite() {
-                return Err(SolveError::Singular { index: i, what: "zero pivot (ilu(0) preconditioner)" });
+                return Err(SolveError::Singular {
+                    index: r0 + li,
+                    what: "zero pivot (ilu(0) preconditioner)",
+                });
             }
         }
         // the sweeps' copies: L rows forward, U rows backward
-        let lu = &self.ilu_values;
+        let lu = &self.values;
         for v in [&mut self.l_off, &mut self.u_off] {
             v.clear();
             v.push(0);
@@ -839,44 +966,35 @@ impl PreconditionerFactors {
         for v in [&mut self.l_vals, &mut self.u_vals] {
             v.clear();
         }
-        self.u_diag.resize(n, 0.0);
-        for i in 0..n {
-            let lower = offsets[i]..self.diag_pos[i];
-            self.l_cols.extend(cols[lower.clone()].iter().map(|&c| c as u32));
+        self.u_diag.resize(m, 0.0);
+        for li in 0..m {
+            let lower = lo[li] as usize..diag[li] as usize;
+            self.l_cols.extend(cols[lower.clone()].iter().map(|&c| c - r0_32));
             self.l_vals.extend_from_slice(&lu[lower]);
             self.l_off.push(self.l_cols.len() as u32);
         }
-        for i in (0..n).rev() {
-            let upper = self.diag_pos[i] + 1..offsets[i + 1];
-            self.u_cols.extend(cols[upper.clone()].iter().map(|&c| c as u32));
+        for li in (0..m).rev() {
+            let upper = diag[li] as usize + 1..hi[li] as usize;
+            self.u_cols.extend(cols[upper.clone()].iter().map(|&c| c - r0_32));
             self.u_vals.extend_from_slice(&lu[upper]);
             self.u_off.push(self.u_cols.len() as u32);
-            self.u_diag[i] = lu[self.diag_pos[i]];
+            self.u_diag[li] = lu[diag[li] as usize];
         }
         Ok(())
     }
 
-    /// z = M⁻¹ y.
-    fn apply(&self, kind: Preconditioner, y: &[f64], z: &mut [f64]) {
-        match kind {
-            Preconditioner::None => z.copy_from_slice(y),
-            Preconditioner::Jacobi => {
-                z.iter_mut().zip(y).zip(&self.inv_diag).for_each(|((z_i, y_i), d)| *z_i = d * y_i)
-            }
-            Preconditioner::Ilu0 => {
-                // L w = y (unit diagonal), forward; then U z = w, backward, both in z.
-                let n = z.len();
-                for i in 0..n {
-                    let lower = self.l_off[i] as usize..self.l_off[i + 1] as usize;
-                    z[i] = y[i] - row_dot(&self.l_cols[lower.clone()], &self.l_vals[lower], z);
-                }
-                for q in 0..n {
-                    let i = n - 1 - q;
-                    let upper = self.u_off[q] as usize..self.u_off[q + 1] as usize;
-                    let sum = row_dot(&self.u_cols[upper.clone()], &self.u_vals[upper], z);
-                    z[i] = (z[i] - sum) / self.u_diag[i];
-                }
-            }
+    /// z = (LU)⁻¹ y on the block's rows: L w = y (unit diagonal), forward; then U z = w, backward, both in z.
+    fn apply(&self, y: &[f64], z: &mut [f64]) {
+        let n = z.len();
+        for i in 0..n {
+            let lower = self.l_off[i] as usize..self.l_off[i + 1] as usize;
+            z[i] = y[i] - row_dot(&self.l_cols[lower.clone()], &self.l_vals[lower], z);
+        }
+        for q in 0..n {
+            let i = n - 1 - q;
+            let upper = self.u_off[q] as usize..self.u_off[q + 1] as usize;
+            let sum = row_dot(&self.u_cols[upper.clone()], &self.u_vals[upper], z);
+            z[i] = (z[i] - sum) / self.u_diag[i];
         }
     }
 }
@@ -967,7 +1085,7 @@ fn bicgstab_cycle(
         for ((p, r), v) in k.p.iter_mut().zip(&k.r).zip(&k.v) {
             *p = r + beta * (*p - omega * v);
         }
-        factors.apply(preconditioner, &k.p, &mut k.p_hat);
+        factors.apply(preconditioner, &k.p, &mut k.p_hat, ops.parallel);
         da(&k.p_hat, &mut k.v);
         let r_hat_v = dot(&k.r_hat, &k.v);
         if r_hat_v.abs() <= BREAKDOWN_COSINE * r_hat_norm * norm(&k.v) {
@@ -982,7 +1100,7 @@ fn bicgstab_cycle(
             axpy(alpha, &k.p_hat, x);
             return CycleEnd::Stopped;
         }
-        factors.apply(preconditioner, &k.s, &mut k.s_hat);
+        factors.apply(preconditioner, &k.s, &mut k.s_hat, ops.parallel);
         da(&k.s_hat, &mut k.t);
         let t_s = dot(&k.t, &k.s);
         let t_t = dot(&k.t, &k.t);
@@ -1599,6 +1717,62 @@ mod tests {
         }
     }
 
+    /// `ilu_blocks`: on a block-diagonal matrix whose blocks are where the split puts them (equal
+    /// tridiagonal blocks, so equal stored entries), block ILU(0) is the exact inverse, serial or parallel;
+    /// with coupling between the blocks it is a weaker preconditioner that still meets the tolerance, and
+    /// the parallel and serial applications give the same bits.
+    #[test]
+    fn block_ilu0_is_exact_on_matching_blocks_and_converges_with_coupling() {
+        let (m, blocks) = (100usize, 3u32);
+        let n = m * blocks as usize;
+        let mut rng = SplitMix64(17);
+        let mut separate = CsrMatrix::new(n);
+        let mut coupled = CsrMatrix::new(n);
+        for i in 0..n {
+            let mut entries = vec![(i, rng.range(3.0, 4.0))];
+            if i % m > 0 {
+                entries.push((i - 1, rng.range(-1.0, 1.0)));
+            }
+            if i % m + 1 < m {
+                entries.push((i + 1, rng.range(-1.0, 1.0)));
+            }
+            separate.push_row(entries.iter().copied());
+            // a 2D-like coupling reaching across the block boundaries
+            if i >= 7 {
+                entries.push((i - 7, rng.range(-0.5, 0.5)));
+            }
+            if i + 7 < n {
+                entries.push((i + 7, rng.range(-0.5, 0.5)));
+            }
+            coupled.push_row(entries);
+        }
+        let x_true = random_vector(n, &mut rng);
+        let block_params = SolverParams { ilu_blocks: blocks, ..params(ILU0) };
+        let mut solutions = Vec::new();
+        for parallel in [false, true] {
+            let mut solver = LinearSolver::new();
+            solver.set_parallel(parallel);
+            let b = mul(&separate, &x_true);
+            let mut x = vec![0.0; n];
+            let info = solver.solve(&separate, &b, &mut x, &block_params).unwrap();
+            assert_eq!(info.iterations, 1, "parallel {parallel}: {info:?}");
+            // as in the tridiagonal case of the test above: ‖(DA)⁻¹‖∞ ≤ 6, rounding ≲ 1e-14
+            assert!(max_abs_diff(&x, &x_true) <= 1e-12, "parallel {parallel}");
+            let b = mul(&coupled, &x_true);
+            let mut x = vec![0.0; n];
+            let info = solver.solve(&coupled, &b, &mut x, &block_params).unwrap();
+            assert!(info.iterations > 1, "coupled, parallel {parallel}: {info:?}");
+            assert!(info.scaled_rel_residual <= block_params.rtol, "{info:?}");
+            solutions.push((info.iterations, x));
+        }
+        assert!(solutions[0] == solutions[1], "the parallel blocks changed the iterates");
+        // one block is plain ILU(0), which the coupling does not weaken as much
+        let b = mul(&coupled, &x_true);
+        let mut x = vec![0.0; n];
+        let info = LinearSolver::new().solve(&coupled, &b, &mut x, &params(ILU0)).unwrap();
+        assert!(info.iterations <= solutions[0].0, "{info:?} against {} iterations", solutions[0].0);
+    }
+
     #[test]
     fn a_kept_preconditioner_meets_the_tolerance_and_is_rebuilt_when_the_size_changes() {
         let mut rng = SplitMix64(17);
@@ -1912,13 +2086,13 @@ mod tests {
         println!("sparse lu: symbolic + numeric {first:.1} ms, numeric alone {numeric:.1} ms");
         let start = Instant::now();
         let cols: Vec<u32> = a.col_indices().iter().map(|&c| c as u32).collect();
-        solver.factors.factor(a, &cols, &solver.scaling.values, Preconditioner::Ilu0).unwrap();
+        solver.factors.factor(a, &cols, &solver.scaling.values, Preconditioner::Ilu0, 1, false).unwrap();
         println!("ilu(0) factorisation: {:.1} ms", ms(start));
         solver.krylov.resize(n);
         let start = Instant::now();
         let ops = Ops { a, cols: &cols, parallel: false };
         for _ in 0..10 {
-            solver.factors.apply(Preconditioner::Ilu0, &solver.krylov.r, &mut solver.krylov.p_hat);
+            solver.factors.apply(Preconditioner::Ilu0, &solver.krylov.r, &mut solver.krylov.p_hat, false);
             ops.scaled_mul_vec(&solver.scaling.values, &solver.krylov.p_hat, &mut solver.krylov.v);
         }
         println!("ilu(0) apply + matrix-vector product: {:.2} ms", ms(start) / 10.0);

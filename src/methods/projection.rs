@@ -253,6 +253,12 @@ pub struct ProjectionParams {
     /// position` always reuses the step's own (same matrix). The result meets the same tolerance either
     /// way; only the iterations and the time change.
     pub preconditioner_reuse_steps: u32,
+    /// BiCGSTAB + ILU(0): factor the pressure system in this many diagonal blocks (block Jacobi), factored
+    /// and applied in parallel on a multi-threaded run; 1 is plain ILU(0) [C]. The blocks are runs of
+    /// unknowns, which are then numbered by x (left to right) so that each block is a strip of the fluid;
+    /// the result does not depend on the thread count. A weaker preconditioner, so more iterations for less
+    /// time per iteration (docs/experiments.md, "Speed of the projection step"). 0 acts as 1.
+    pub ilu_blocks: u32,
     /// Relative (row-scaled) residual tolerance, 1e-10 [C]. The tolerance is relative to ‖B‖, which the
     /// hydrostatic part dominates, and BiCGSTAB starts from the last pressure: at 1e-8 it returns after 0–1
     /// iterations while perturbations below that level grow unchecked (still tank, CISPH2 with Ma's
@@ -324,6 +330,7 @@ impl Default for ProjectionParams {
             solver: SolverChoice::BicgstabIlu0,
             lu_max_unknowns: 10_000,
             preconditioner_reuse_steps: 1,
+            ilu_blocks: 1,
             rtol: 1e-10,
             max_iters: 1000,
             fallback_lu: true,
@@ -954,6 +961,17 @@ impl Projection {
                     self.col_of[i] = u32::MAX;
                 }
             }
+            if self.params.ilu_blocks > 1 {
+                // `ilu_blocks`: number the unknowns left to right (ties by particle), so that the blocks of
+                // consecutive unknowns are strips of the fluid with short interfaces
+                let pos = &p.pos;
+                self.unknowns.sort_unstable_by(|&a, &b| {
+                    pos[a as usize][0].total_cmp(&pos[b as usize][0]).then(a.cmp(&b))
+                });
+                for (c, &i) in self.unknowns.iter().enumerate() {
+                    self.col_of[i as usize] = c as u32;
+                }
+            }
         }
         let nu_k = self.unknowns.len();
         let n_chunks = nu_k.div_ceil(CHUNK_ROWS);
@@ -1083,6 +1101,7 @@ impl Projection {
             max_iters: self.params.max_iters,
             row_scaling: self.params.row_scaling,
             reuse_preconditioner: reuse,
+            ilu_blocks: self.params.ilu_blocks,
         };
         self.solver.set_parallel(sys.threads > 1);
         let solved = if nu_k > 0 {
