@@ -431,7 +431,8 @@ pub struct SloshingViolentParams {
     pub sensors: Vec<LeftWallSensor>,
     /// Impacts counted from this many forcing periods on (the start-up transient is skipped).
     pub impact_skip_periods: f64,
-    /// An impact is an excursion of p − p_static above this fraction of its largest value.
+    /// An impact is an excursion of p − p_static above this fraction of its typical peak: the median over
+    /// the forcing periods of each period's largest excess ([`median_period_peak`]).
     pub impact_threshold: f64,
     /// h/s.
     pub h_over_s: f64,
@@ -515,11 +516,54 @@ pub fn impacts(t: &[f64], q: &[f64], t0: f64, threshold: f64, merge_gap: f64) ->
     assert_eq!(t.len(), q.len(), "time and signal differ in length");
     let k0 = t.iter().position(|&x| x >= t0).unwrap_or(t.len());
     let qmax = q[k0..].iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    impacts_above(t, q, t0, threshold * qmax, merge_gap)
+}
+
+/// The median over the forcing periods [t0 + kT, t0 + (k + 1)T) that hold samples of the largest finite
+/// q in each: a typical impact's height, which one spike (a single bad sample, a failing run's last
+/// steps) does not move, unlike the maximum over the run. NaN without finite samples from `t0` on.
+pub fn median_period_peak(t: &[f64], q: &[f64], t0: f64, period: f64) -> f64 {
+    assert_eq!(t.len(), q.len(), "time and signal differ in length");
+    assert!(period > 0.0, "period must be positive");
+    let mut maxima: Vec<f64> = Vec::new();
+    let mut current: Option<(i64, f64)> = None;
+    for (&tk, &qk) in t.iter().zip(q) {
+        if tk < t0 || !qk.is_finite() {
+            continue;
+        }
+        let window = ((tk - t0) / period).floor() as i64;
+        current = match current {
+            Some((w, m)) if w == window => Some((w, m.max(qk))),
+            Some((_, m)) => {
+                maxima.push(m);
+                Some((window, qk))
+            }
+            None => Some((window, qk)),
+        };
+    }
+    if let Some((_, m)) = current {
+        maxima.push(m);
+    }
+    if maxima.is_empty() {
+        return f64::NAN;
+    }
+    maxima.sort_by(f64::total_cmp);
+    let n = maxima.len();
+    if n % 2 == 1 {
+        maxima[n / 2]
+    } else {
+        0.5 * (maxima[n / 2 - 1] + maxima[n / 2])
+    }
+}
+
+/// [`impacts`] with an absolute `level`: runs of samples with q > `level` (none unless `level` > 0).
+pub fn impacts_above(t: &[f64], q: &[f64], t0: f64, level: f64, merge_gap: f64) -> Impacts {
+    assert_eq!(t.len(), q.len(), "time and signal differ in length");
+    let k0 = t.iter().position(|&x| x >= t0).unwrap_or(t.len());
     let mut peaks: Vec<(f64, f64)> = Vec::new();
-    if !(qmax > 0.0) {
+    if !(level > 0.0) {
         return Impacts { peaks };
     }
-    let level = threshold * qmax;
     let mut last_above: Option<usize> = None;
     for k in k0..t.len() {
         if !(q[k] > level) {
@@ -651,8 +695,9 @@ impl Case for SloshingViolent {
     /// Per sensor column `<name>` (the wall particles' pressure, and `<name>_fluid`, the fluid's):
     /// `<name>_peak` (largest p/(ρ0 g d) over the run), and over
     /// t~ ≥ `impact_skip_periods`·T~, with q = p/(ρ0 g d) − (d − y_sensor)/d the excess over the
-    /// still hydrostatic value: `<name>_impacts` (impacts found by [`impacts`] with
-    /// `impact_threshold` and runs merged when closer than T~/4), `<name>_impact_period` (mean
+    /// still hydrostatic value: `<name>_impacts` (runs of q above `impact_threshold` times the median over
+    /// the forcing periods of each period's largest q, [`median_period_peak`], merged when closer than
+    /// T~/4, [`impacts_above`]), `<name>_impact_period` (mean
     /// interval between successive impacts, in forcing periods), `<name>_impact_peak_mean` (mean
     /// p/(ρ0 g d) at the impact maxima).
     fn metrics(&self, series: &Series) -> Vec<Metric> {
@@ -667,7 +712,8 @@ impl Case for SloshingViolent {
                 let p_static = (q.depth - s.height).max(0.0) / q.depth;
                 let excess: Vec<f64> = p.iter().map(|v| v - p_static).collect();
                 let t0 = q.impact_skip_periods * tt;
-                let imp = impacts(&series.t_tilde, &excess, t0, q.impact_threshold, 0.25 * tt);
+                let level = q.impact_threshold * median_period_peak(&series.t_tilde, &excess, t0, tt);
+                let imp = impacts_above(&series.t_tilde, &excess, t0, level, 0.25 * tt);
                 out.push((format!("{name}_impacts"), imp.peaks.len() as f64));
                 out.push((format!("{name}_impact_period"), imp.period() / tt));
                 out.push((format!("{name}_impact_peak_mean"), imp.mean_peak() + p_static));
@@ -837,6 +883,35 @@ mod tests {
         // skipping the first 2 t~ drops the first bump
         assert_eq!(impacts(&t, &q, 2.0, 0.5, 0.5).peaks.len(), 3);
         assert!(impacts(&t, &vec![0.0; t.len()], 0.0, 0.5, 0.5).peaks.is_empty());
+    }
+
+    /// One spike 50× the ordinary impacts: measured against the run's largest excess it hides them all,
+    /// against the median of the periods' maxima it is one impact among the others.
+    #[test]
+    fn a_spike_does_not_hide_the_impacts_under_the_median_of_period_peaks() {
+        let t: Vec<f64> = (0..=1000).map(|k| k as f64 * 0.01).collect();
+        // an impact of height 1 in the middle of each unit period, the one at 4.5 is 50 high
+        let q: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                (0..10)
+                    .map(|k| {
+                        let c = k as f64 + 0.5;
+                        let h = if k == 4 { 50.0 } else { 1.0 };
+                        h * (-(t - c) * (t - c) / 0.005).exp()
+                    })
+                    .sum()
+            })
+            .collect();
+        assert_eq!(impacts(&t, &q, 0.0, 0.5, 0.25).peaks.len(), 1);
+        let reference = median_period_peak(&t, &q, 0.0, 1.0);
+        assert!((reference - 1.0).abs() < 1e-9, "{reference}");
+        let imp = impacts_above(&t, &q, 0.0, 0.5 * reference, 0.25);
+        assert_eq!(imp.peaks.len(), 10, "{:?}", imp.peaks);
+        assert!((imp.period() - 1.0).abs() < 1e-9);
+        // the median of an even count of periods is the mean of the middle two; NaN without samples
+        assert_eq!(median_period_peak(&[0.0, 1.0, 2.0, 3.0], &[1.0, 3.0, 2.0, 8.0], 0.0, 1.0), 2.5);
+        assert!(median_period_peak(&[0.0, 1.0], &[1.0, 2.0], 5.0, 1.0).is_nan());
     }
 
     #[test]
