@@ -23,13 +23,17 @@ case:
 # t~ = 14.9; with α = 0.1 but without the spray rule it lasts to t~ = 52.2 (ISPH 18.1), both ending on a
 # solve that does not converge; ISPH with rtol 1e-8 goes on to t~ = 38.5, where one spray particle beside
 # the wall gives its wall particles 1e6 ρgL. With all of it ISPH and CISPH2 run the 10 periods at
-# M = 2880 (ISPH also at 4500); CISPH2 at M = 4500 leaves the tank at t~ = 12.9, and at dt~ = 0.002 (M = 2880) at 65.7; ISPH_R
-# leaves at t~ = 18.9 (docs/experiments.md, "α = 0.1 with the gradient term").
+# M = 2880 (ISPH also at 4500); CISPH2 at M = 4500 leaves the tank at t~ = 12.9, and at dt~ = 0.002 (M = 2880) at 65.7
+# (docs/experiments.md, "α = 0.1 with the gradient term"). ISPH_R also gets `wall_min_normal_moment: 0.1`
+# (not in the paper): a wall particle that sees its wall and only a few fluid particles far off it gets
+# p = 0 instead of an ill-conditioned Neumann row. Without it ISPH_R leaves at t~ = 18.9; with it at
+# t~ = 45.8, from a pressure spike inside the fluid (docs/experiments.md, "A wall row that sees almost no
+# fluid").
 methods:
   - {name: wcsph, axes: {dt: [0.000313]}}
   - {name: isph, params: {alpha: 0.1, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0, spray_walls_zero: true}}
   - {name: cisph2, params: {alpha: 0.1, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0, spray_walls_zero: true}}
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0, spray_walls_zero: true}}
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0, spray_walls_zero: true, wall_min_normal_moment: 0.1}}
 axes:
   particles: [2880, 4500, 6480, 8820]
   dt: [0.008]
@@ -53,6 +57,8 @@ figures:
   # the same at the coarsest M, where the runs of docs/experiments.md were made
   - {kind: time_history, probe: p_left_100mm, filter: {particles: 2880}, name: fig23_p100_m2880}
   - {kind: time_history, probe: p_left_100mm_fluid, filter: {particles: 2880}, name: fig23_p100_fluid_m2880}
+  # the same with the y axis cut to the ordinary impacts (CISPH2's one 78 ρ0gd sample sets the range above)
+  - {kind: time_history, probe: p_left_100mm_fluid, filter: {particles: 2880}, y_range: [-1.0, 4.0], name: fig23_p100_fluid_m2880_zoom}
   - {kind: metric_vs_parameter, metric: p_left_100mm_impact_period, x: particles, log_y: false, name: impact_period_vs_m}
   - {kind: metric_vs_parameter, metric: p_left_100mm_impact_peak_mean, x: particles, log_y: false, name: impact_peak_vs_m}
   - {kind: metric_vs_parameter, metric: p_left_100mm_fluid_impact_peak_mean, x: particles, log_y: false, name: impact_peak_fluid_vs_m}

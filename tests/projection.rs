@@ -678,3 +678,45 @@ fn spray_walls_take_p_zero_and_keep_the_still_tank_exact() {
     // both solves are exact to LU round-off (§14.3's 1e-8 bound, as in hydrostatic_single_solve)
     assert!(err_rows < 1e-8 && err_rule < 1e-8, "{err_rows} {err_rule}");
 }
+
+/// `wall_min_normal_moment`: a wet wall whose Ma stencil is nearly all along the wall (S_nn / S_tt below
+/// the bound) takes p = 0 instead of a Neumann row. In the still tank with the water-level wall rules of
+/// the sloshing cases (`wall_surface: above_fluid`, `surface_walls: absent`) at 0.1 it must leave every
+/// wall row of the wetted walls in place, and the hydrostatic solution (§14.3, CISPH2, LU) exact.
+#[test]
+fn wall_min_normal_moment_keeps_the_still_tank_exact() {
+    use isphr::core::particles::Kind;
+    let case = still_tank(800);
+    let setup = case.setup().unwrap();
+    let dt = 0.002 * setup.physics.t_ref();
+    let (rho0, g, d) = (case.params.rho0, case.params.g, case.params.depth);
+    let solve = |bound: f64| {
+        let mut sys = setup.system(1);
+        let params: ProjectionParams = serde_yaml::from_str(&format!(
+            "{{alpha: 0.0, solver: sparse_lu, wall_surface: above_fluid, surface_walls: absent, \
+             wall_min_normal_moment: {bound}}}"
+        ))
+        .unwrap();
+        let mut m = make("cisph2", params);
+        m.prepare(&mut sys).unwrap();
+        m.predict_and_solve(&mut sys, dt).unwrap();
+        let unknowns: Vec<usize> = m.last_system().3.iter().map(|&i| i as usize).collect();
+        let p = &sys.particles;
+        let walls = unknowns.iter().filter(|&&i| p.kind[i] == Kind::Wall).count();
+        let ys = (0..p.len()).filter(|&i| p.free_surface[i]).map(|i| p.pos[i][1]).fold(f64::MIN, f64::max);
+        let err = unknowns
+            .iter()
+            .copied()
+            .chain((0..p.len()).filter(|&i| p.free_surface[i]))
+            .map(|i| (p.p[i] - rho0 * g * (ys - p.pos[i][1])).abs() / (rho0 * g * d))
+            .fold(0.0, f64::max);
+        (walls, err)
+    };
+    let (walls_0, err_0) = solve(0.0);
+    let (walls_1, err_1) = solve(0.1);
+    eprintln!(
+        "wall unknowns {walls_0} / {walls_1}, hydrostatic error {err_0:.3e} / {err_1:.3e} without / with 0.1"
+    );
+    assert_eq!(walls_0, walls_1);
+    assert!(err_1 < 1e-8, "{err_1}");
+}

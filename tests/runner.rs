@@ -305,8 +305,11 @@ fn killed_sweep_resumes_where_it_stopped() {
 fn plotting_reads_stored_results_and_runs_no_solver() {
     let dir = scratch("plot");
     let text = format!(
-        "{SMALL}axes:\n  particles: [200, 800]\noutputs: {{interval: 0.01, snapshots: [0.05]}}\nfigures:\n  - {{kind: time_history, probe: x_front_over_l}}\n  - {{kind: convergence, metric: front_error_koshizuka_oka}}\n  - {{kind: snapshot, time: 0.05}}\n"
+        "{SMALL}axes:\n  particles: [200, 800]\noutputs: {{interval: 0.01, snapshots: [0.05]}}\nfigures:\n  - {{kind: time_history, probe: x_front_over_l}}\n  - {{kind: convergence, metric: front_error_koshizuka_oka}}\n  - {{kind: snapshot, time: 0.05}}\n  - {{kind: time_history, probe: x_front_over_l, y_range: [1.0, 1.5], name: front_zoom}}\n"
     );
+    // y_range must be a range
+    let err = parse_err(&text.replace("y_range: [1.0, 1.5]", "y_range: [1.5, 1.0]"));
+    assert!(err.contains("figures[3].y_range") && err.contains("low < high"), "{err}");
     // to t~ = 0.45 so that the first reference points (T = 0.77, 0.84) are covered
     let e = parse(
         &text
@@ -322,7 +325,7 @@ fn plotting_reads_stored_results_and_runs_no_solver() {
     assert_eq!(records.len(), 2);
     let files = figures::render_all(&e.figures, &records, &out).unwrap();
     assert_eq!(runner::SOLVER_RUNS.load(std::sync::atomic::Ordering::SeqCst), runs, "plotting ran a solver");
-    assert_eq!(files.len(), 6, "{files:?}");
+    assert_eq!(files.len(), 8, "{files:?}");
     for f in &files {
         assert!(fs::metadata(f).unwrap().len() > 1000, "{} is nearly empty", f.display());
     }

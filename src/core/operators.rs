@@ -118,6 +118,17 @@ impl<'a> MaGradient<'a> {
         true
     }
 
+    /// S_nn / S_tt of the stencil at i: its second moment Σ w/r² (Δ·n)² across the unit normal `n` over
+    /// the one along it (t ⊥ n). Small when the included neighbours lie nearly on the line through i along
+    /// t (a wall particle that sees its own wall and only a few fluid particles far off it), where the
+    /// normal derivative's coefficients grow as 1/S_nn. None for a degenerate stencil.
+    pub fn normal_moment_ratio(&self, i: usize, n: [f64; 2]) -> Option<f64> {
+        let st = self.stencil(i)?;
+        let s_nn = n[0] * n[0] * st.sxx + 2.0 * n[0] * n[1] * st.sxy + n[1] * n[1] * st.syy;
+        let s_tt = n[1] * n[1] * st.sxx - 2.0 * n[0] * n[1] * st.sxy + n[0] * n[0] * st.syy;
+        Some(s_nn / s_tt)
+    }
+
     /// ∂p/∂n at i for the unit normal `n` (A5/A6), units of p per m; zero for a degenerate stencil.
     pub fn normal_derivative(&self, i: usize, n: [f64; 2], p: &[f64]) -> f64 {
         let g = self.gradient(i, p);
@@ -175,6 +186,36 @@ mod tests {
         let mut nbrs = NeighbourList::default();
         grid.build(&pos, 2.0 * h, &mut nbrs);
         (pos, nbrs, wall, h)
+    }
+
+    /// S_nn / S_tt against the sums by hand: a wall particle at the origin with normal (0, 1), four wall
+    /// neighbours along x at ±s, ±2s and one fluid particle at (0, s): S_nn = w(s), S_tt = 2 w(s) + 2 w(2s)
+    /// (w the quartic spline at r/r_e, times r²/r²). Turned by 30° the ratio is the same; with the fluid
+    /// particle moved out of the stencil, it is degenerate.
+    #[test]
+    fn normal_moment_ratio_of_a_wall_that_sees_one_fluid_particle() {
+        let s = 0.01;
+        let h = 1.8 * s;
+        let w = |r: f64| quartic_spline(r / (2.0 * h));
+        let expected = w(s) / (2.0 * w(s) + 2.0 * w(2.0 * s));
+        for angle in [0.0f64, 30.0f64.to_radians()] {
+            let (c, sn) = (angle.cos(), angle.sin());
+            let rot = |p: [f64; 2]| [c * p[0] - sn * p[1] + 0.5, sn * p[0] + c * p[1] + 0.5];
+            let local = [[0.0, 0.0], [s, 0.0], [-s, 0.0], [2.0 * s, 0.0], [-2.0 * s, 0.0], [0.0, s]];
+            let pos: Vec<[f64; 2]> = local.iter().map(|&p| rot(p)).collect();
+            let mut grid = CellGrid::new([0.0, 0.0], [1.0, 1.0], 2.0 * h);
+            let mut nbrs = NeighbourList::default();
+            grid.build(&pos, 2.0 * h, &mut nbrs);
+            let n = [-sn, c];
+            let include = vec![true; pos.len()];
+            let ma = MaGradient::new(&pos, &nbrs, &include, h);
+            let ratio = ma.normal_moment_ratio(0, n).unwrap();
+            assert!((ratio - expected).abs() <= 1e-12 * expected, "{angle}: {ratio} against {expected}");
+            let mut without = include.clone();
+            without[5] = false;
+            let ma = MaGradient::new(&pos, &nbrs, &without, h);
+            assert_eq!(ma.normal_moment_ratio(0, n), None);
+        }
     }
 
     #[test]

@@ -78,6 +78,8 @@ pub struct LinePlot {
     pub log_y: bool,
     /// Curves.
     pub curves: Vec<Curve>,
+    /// y axis limits (None: the range of every point); lines are clipped to them.
+    pub y_range: Option<[f64; 2]>,
 }
 
 /// Axis tick text with at most three significant digits (scientific outside 1e-3..1e5).
@@ -171,7 +173,10 @@ where
         .iter()
         .flat_map(|c| c.points.iter().map(|p| p.1).chain(c.bars.iter().flat_map(|b| [b.1, b.2])));
     let (x0, x1) = range(xs, plot.log_x).unwrap_or((0.0, 1.0));
-    let (y0, y1) = range(ys, plot.log_y).unwrap_or((0.0, 1.0));
+    let (y0, y1) = match plot.y_range {
+        Some([lo, hi]) => (lo, hi),
+        None => range(ys, plot.log_y).unwrap_or((0.0, 1.0)),
+    };
     let mut builder = ChartBuilder::on(root);
     builder.caption(&plot.title, ("sans-serif", 22)).margin(14).x_label_area_size(50).y_label_area_size(80);
     macro_rules! body {
@@ -721,7 +726,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
     let mut files = Vec::new();
     for (k, spec) in figures.iter().enumerate() {
         let (fig, stem) = match spec {
-            FigureSpec::TimeHistory { probe, group_by, filter, name } => {
+            FigureSpec::TimeHistory { probe, group_by, filter, name, y_range } => {
                 let mut curves = Vec::new();
                 let mut failed_curve = Vec::new();
                 let mut references = Vec::new();
@@ -787,6 +792,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                     log_x: false,
                     log_y: false,
                     curves,
+                    y_range: *y_range,
                 };
                 (Figure::Lines(plot), name.clone().unwrap_or_else(|| format!("time_history_{probe}")))
             }
@@ -823,6 +829,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                     log_x: true,
                     log_y: true,
                     curves,
+                    y_range: None,
                 };
                 let default = if cpu { format!("cpu_{metric}") } else { format!("convergence_{metric}") };
                 (Figure::Lines(plot), name.clone().unwrap_or(default))
@@ -851,6 +858,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                     log_x: *log_x,
                     log_y: *log_y,
                     curves,
+                    y_range: None,
                 };
                 (Figure::Lines(plot), name.clone().unwrap_or_else(|| format!("{metric}_vs_{x}")))
             }
@@ -935,6 +943,7 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                     log_x: true,
                     log_y: true,
                     curves,
+                    y_range: None,
                 };
                 (Figure::Lines(plot), stem)
             }

@@ -67,6 +67,9 @@ pub enum FigureSpec {
         /// File stem (default: the probe name).
         #[serde(default)]
         name: Option<String>,
+        /// y axis limits [low, high] (default: every sample's range); curves are clipped to them.
+        #[serde(default)]
+        y_range: Option<[f64; 2]>,
     },
     /// A metric against the particle spacing s, log–log, one line per method.
     Convergence {
@@ -943,6 +946,14 @@ fn expand(raw: RawExperiment, text: &str, cx: &Ctx) -> Result<Experiment, SpecEr
             | FigureSpec::PressureConvergence { filter, .. }
             | FigureSpec::Snapshot { filter, .. } => filter,
         };
+        if let FigureSpec::TimeHistory { y_range: Some([lo, hi]), .. } = f {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(cx.err(
+                    &format!("figures[{k}].y_range"),
+                    format!("[{lo}, {hi}] is not a range: two finite numbers, low < high"),
+                ));
+            }
+        }
         if let FigureSpec::CpuTable { relative_to: Some(m), .. } = f {
             if !jobs.iter().any(|j| &j.method == m) {
                 return Err(cx.err(

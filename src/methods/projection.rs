@@ -253,6 +253,10 @@ pub struct ProjectionParams {
     /// position` always reuses the step's own (same matrix). The result meets the same tolerance either
     /// way; only the iterations and the time change.
     pub preconditioner_reuse_steps: u32,
+    /// A wet wall particle whose Ma stencil has S_nn / S_tt below this (its neighbours nearly all along
+    /// the wall, [`MaGradient::normal_moment_ratio`]) gets no Neumann row and takes p = 0, as a dry wall;
+    /// 0 (default) keeps every wet wall's row [C, not in the paper].
+    pub wall_min_normal_moment: f64,
     /// BiCGSTAB + ILU(0): factor the pressure system in this many diagonal blocks (block Jacobi), factored
     /// and applied in parallel on a multi-threaded run; 1 is plain ILU(0) [C]. The blocks are runs of
     /// unknowns, which are then numbered by x (left to right) so that each block is a strip of the fluid;
@@ -331,6 +335,7 @@ impl Default for ProjectionParams {
             lu_max_unknowns: 10_000,
             preconditioner_reuse_steps: 1,
             ilu_blocks: 1,
+            wall_min_normal_moment: 0.0,
             rtol: 1e-10,
             max_iters: 1000,
             fallback_lu: true,
@@ -925,12 +930,15 @@ impl Projection {
             // which particles carry an unknown, in parallel (a wall's test builds Ma's stencil), with each
             // block's scratch row from the assembly chunks; then their columns in particle order
             let (nbrs, ma_include, surface_wall) = (&sys.nbrs, &self.ma_include, &self.surface_wall);
+            let min_normal = self.params.wall_min_normal_moment;
             let unknown = |i: usize, scratch: &mut Vec<(u32, f64)>| match p.kind[i] {
                 Kind::Fluid => !fs[i],
                 Kind::Wall => {
                     ma_include[i]
                         && !surface_wall[i]
                         && wall_is_wet(&ma, &p.kind, nbrs, i, p.normal[i], scratch)
+                        && (min_normal <= 0.0
+                            || ma.normal_moment_ratio(i, p.normal[i]).is_some_and(|r| r >= min_normal))
                 }
                 Kind::Dummy => false,
             };
