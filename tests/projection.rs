@@ -619,6 +619,36 @@ fn hydrostatic_single_solve_with_dummies_in_the_rows() {
     }
 }
 
+/// One CISPH2 predict-and-solve on the M = 800 still tank by sparse LU with the method keys `keys` (YAML,
+/// α = 0 and the solver added): the wall particles with an unknown, the largest |p − ρg(y_s − y)| / ρgd
+/// over the unknowns and the surface row (y_s the surface row's height), the system after the step and
+/// the free-surface flags before it.
+fn still_tank_wall_rows(keys: &str) -> (Vec<usize>, f64, isphr::core::system::System, Vec<bool>) {
+    use isphr::core::particles::Kind;
+    let case = still_tank(800);
+    let setup = case.setup().unwrap();
+    let dt = 0.002 * setup.physics.t_ref();
+    let (rho0, g, d) = (case.params.rho0, case.params.g, case.params.depth);
+    let mut sys = setup.system(1);
+    let params: ProjectionParams =
+        serde_yaml::from_str(&format!("{{alpha: 0.0, solver: sparse_lu, {keys}}}")).unwrap();
+    let mut m = make("cisph2", params);
+    m.prepare(&mut sys).unwrap();
+    let flags_before = sys.particles.free_surface.clone();
+    m.predict_and_solve(&mut sys, dt).unwrap();
+    let unknowns: Vec<usize> = m.last_system().3.iter().map(|&i| i as usize).collect();
+    let p = &sys.particles;
+    let walls: Vec<usize> = unknowns.iter().copied().filter(|&i| p.kind[i] == Kind::Wall).collect();
+    let ys = (0..p.len()).filter(|&i| p.free_surface[i]).map(|i| p.pos[i][1]).fold(f64::MIN, f64::max);
+    let err = unknowns
+        .iter()
+        .copied()
+        .chain((0..p.len()).filter(|&i| p.free_surface[i]))
+        .map(|i| (p.p[i] - rho0 * g * (ys - p.pos[i][1])).abs() / (rho0 * g * d))
+        .fold(0.0, f64::max);
+    (walls, err, sys, flags_before)
+}
+
 /// `spray_walls_zero`: a wet wall particle whose fluid neighbours were all free-surface particles at the
 /// last step takes p = 0 instead of a Neumann row. In the still tank with every wet wall in the rows
 /// (`wall_surface: none`, `surface_walls: absent`), those are side-wall particles above the water that see
@@ -628,36 +658,9 @@ fn hydrostatic_single_solve_with_dummies_in_the_rows() {
 #[test]
 fn spray_walls_take_p_zero_and_keep_the_still_tank_exact() {
     use isphr::core::particles::Kind;
-    let case = still_tank(800);
-    let setup = case.setup().unwrap();
-    let dt = 0.002 * setup.physics.t_ref();
-    let (rho0, g, d) = (case.params.rho0, case.params.g, case.params.depth);
-    let solve = |spray: bool| {
-        let mut sys = setup.system(1);
-        let params: ProjectionParams = serde_yaml::from_str(&format!(
-            "{{alpha: 0.0, solver: sparse_lu, wall_surface: none, surface_walls: absent, \
-             spray_walls_zero: {spray}}}"
-        ))
-        .unwrap();
-        let mut m = make("cisph2", params);
-        m.prepare(&mut sys).unwrap();
-        let flags_before = sys.particles.free_surface.clone();
-        m.predict_and_solve(&mut sys, dt).unwrap();
-        let unknowns: Vec<usize> = m.last_system().3.iter().map(|&i| i as usize).collect();
-        let p = &sys.particles;
-        let walls: Vec<usize> = unknowns.iter().copied().filter(|&i| p.kind[i] == Kind::Wall).collect();
-        // |p − ρg(y_s − y)| / ρgd over the unknowns and the surface row, y_s the surface row's height
-        let ys = (0..p.len()).filter(|&i| p.free_surface[i]).map(|i| p.pos[i][1]).fold(f64::MIN, f64::max);
-        let err = unknowns
-            .iter()
-            .copied()
-            .chain((0..p.len()).filter(|&i| p.free_surface[i]))
-            .map(|i| (p.p[i] - rho0 * g * (ys - p.pos[i][1])).abs() / (rho0 * g * d))
-            .fold(0.0, f64::max);
-        (walls, err, sys, flags_before)
-    };
-    let (with_rows, err_rows, sys, flags) = solve(false);
-    let (with_rule, err_rule, _, _) = solve(true);
+    let keys = |spray: bool| format!("wall_surface: none, surface_walls: absent, spray_walls_zero: {spray}");
+    let (with_rows, err_rows, sys, flags) = still_tank_wall_rows(&keys(false));
+    let (with_rule, err_rule, _, _) = still_tank_wall_rows(&keys(true));
     let p = &sys.particles;
     // the walls the rule is about: wet, every fluid neighbour flagged at the surface before the step
     let spray: Vec<usize> = with_rows
@@ -685,37 +688,15 @@ fn spray_walls_take_p_zero_and_keep_the_still_tank_exact() {
 /// wall row of the wetted walls in place, and the hydrostatic solution (§14.3, CISPH2, LU) exact.
 #[test]
 fn wall_min_normal_moment_keeps_the_still_tank_exact() {
-    use isphr::core::particles::Kind;
-    let case = still_tank(800);
-    let setup = case.setup().unwrap();
-    let dt = 0.002 * setup.physics.t_ref();
-    let (rho0, g, d) = (case.params.rho0, case.params.g, case.params.depth);
-    let solve = |bound: f64| {
-        let mut sys = setup.system(1);
-        let params: ProjectionParams = serde_yaml::from_str(&format!(
-            "{{alpha: 0.0, solver: sparse_lu, wall_surface: above_fluid, surface_walls: absent, \
-             wall_min_normal_moment: {bound}}}"
-        ))
-        .unwrap();
-        let mut m = make("cisph2", params);
-        m.prepare(&mut sys).unwrap();
-        m.predict_and_solve(&mut sys, dt).unwrap();
-        let unknowns: Vec<usize> = m.last_system().3.iter().map(|&i| i as usize).collect();
-        let p = &sys.particles;
-        let walls = unknowns.iter().filter(|&&i| p.kind[i] == Kind::Wall).count();
-        let ys = (0..p.len()).filter(|&i| p.free_surface[i]).map(|i| p.pos[i][1]).fold(f64::MIN, f64::max);
-        let err = unknowns
-            .iter()
-            .copied()
-            .chain((0..p.len()).filter(|&i| p.free_surface[i]))
-            .map(|i| (p.p[i] - rho0 * g * (ys - p.pos[i][1])).abs() / (rho0 * g * d))
-            .fold(0.0, f64::max);
-        (walls, err)
+    let keys = |bound: f64| {
+        format!("wall_surface: above_fluid, surface_walls: absent, wall_min_normal_moment: {bound}")
     };
-    let (walls_0, err_0) = solve(0.0);
-    let (walls_1, err_1) = solve(0.1);
+    let (walls_0, err_0, _, _) = still_tank_wall_rows(&keys(0.0));
+    let (walls_1, err_1, _, _) = still_tank_wall_rows(&keys(0.1));
     eprintln!(
-        "wall unknowns {walls_0} / {walls_1}, hydrostatic error {err_0:.3e} / {err_1:.3e} without / with 0.1"
+        "wall unknowns {} / {}, hydrostatic error {err_0:.3e} / {err_1:.3e} without / with 0.1",
+        walls_0.len(),
+        walls_1.len()
     );
     assert_eq!(walls_0, walls_1);
     assert!(err_1 < 1e-8, "{err_1}");
