@@ -508,17 +508,6 @@ impl Impacts {
     }
 }
 
-/// Impacts in the excess pressure `q` (signal minus its static value) sampled at `t`, from `t0` on:
-/// the maximal runs of samples with q > `threshold`·max q (max over t ≥ t0), where runs closer than
-/// `merge_gap` are one impact (noise dipping under the threshold inside one impact); each impact is
-/// reported at its largest sample.
-pub fn impacts(t: &[f64], q: &[f64], t0: f64, threshold: f64, merge_gap: f64) -> Impacts {
-    assert_eq!(t.len(), q.len(), "time and signal differ in length");
-    let k0 = t.iter().position(|&x| x >= t0).unwrap_or(t.len());
-    let qmax = q[k0..].iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
-    impacts_above(t, q, t0, threshold * qmax, merge_gap)
-}
-
 /// The median over the forcing periods [t0 + kT, t0 + (k + 1)T) that hold samples of the largest finite
 /// q in each: a typical impact's height, which one spike (a single bad sample, a failing run's last
 /// steps) does not move, unlike the maximum over the run. NaN without finite samples from `t0` on.
@@ -556,8 +545,11 @@ pub fn median_period_peak(t: &[f64], q: &[f64], t0: f64, period: f64) -> f64 {
     }
 }
 
-/// [`impacts`] with an absolute `level`: runs of samples with q > `level` (none unless `level` > 0).
-pub fn impacts_above(t: &[f64], q: &[f64], t0: f64, level: f64, merge_gap: f64) -> Impacts {
+/// Impacts in the excess pressure `q` (signal minus its static value) sampled at `t`, from `t0` on: the
+/// maximal runs of samples with q > `level` (none unless `level` > 0), where runs closer than `merge_gap`
+/// are one impact (noise dipping under the level inside one impact); each impact is reported at its
+/// largest sample.
+pub fn impacts(t: &[f64], q: &[f64], t0: f64, level: f64, merge_gap: f64) -> Impacts {
     assert_eq!(t.len(), q.len(), "time and signal differ in length");
     let k0 = t.iter().position(|&x| x >= t0).unwrap_or(t.len());
     let mut peaks: Vec<(f64, f64)> = Vec::new();
@@ -697,7 +689,7 @@ impl Case for SloshingViolent {
     /// t~ ≥ `impact_skip_periods`·T~, with q = p/(ρ0 g d) − (d − y_sensor)/d the excess over the
     /// still hydrostatic value: `<name>_impacts` (runs of q above `impact_threshold` times the median over
     /// the forcing periods of each period's largest q, [`median_period_peak`], merged when closer than
-    /// T~/4, [`impacts_above`]), `<name>_impact_period` (mean
+    /// T~/4, [`impacts`]), `<name>_impact_period` (mean
     /// interval between successive impacts, in forcing periods), `<name>_impact_peak_mean` (mean
     /// p/(ρ0 g d) at the impact maxima).
     fn metrics(&self, series: &Series) -> Vec<Metric> {
@@ -713,7 +705,7 @@ impl Case for SloshingViolent {
                 let excess: Vec<f64> = p.iter().map(|v| v - p_static).collect();
                 let t0 = q.impact_skip_periods * tt;
                 let level = q.impact_threshold * median_period_peak(&series.t_tilde, &excess, t0, tt);
-                let imp = impacts_above(&series.t_tilde, &excess, t0, level, 0.25 * tt);
+                let imp = impacts(&series.t_tilde, &excess, t0, level, 0.25 * tt);
                 out.push((format!("{name}_impacts"), imp.peaks.len() as f64));
                 out.push((format!("{name}_impact_period"), imp.period() / tt));
                 out.push((format!("{name}_impact_peak_mean"), imp.mean_peak() + p_static));
@@ -903,10 +895,12 @@ mod tests {
                     .sum()
             })
             .collect();
-        assert_eq!(impacts(&t, &q, 0.0, 0.5, 0.25).peaks.len(), 1);
+        // the rule before: half the run's largest excess
+        let q_max = q.iter().copied().fold(f64::MIN, f64::max);
+        assert_eq!(impacts(&t, &q, 0.0, 0.5 * q_max, 0.25).peaks.len(), 1);
         let reference = median_period_peak(&t, &q, 0.0, 1.0);
         assert!((reference - 1.0).abs() < 1e-9, "{reference}");
-        let imp = impacts_above(&t, &q, 0.0, 0.5 * reference, 0.25);
+        let imp = impacts(&t, &q, 0.0, 0.5 * reference, 0.25);
         assert_eq!(imp.peaks.len(), 10, "{:?}", imp.peaks);
         assert!((imp.period() - 1.0).abs() < 1e-9);
         // the median of an even count of periods is the mean of the middle two; NaN without samples

@@ -11,20 +11,18 @@ use super::operators::MaGradient;
 use super::particles::Kind;
 
 /// Whether wall particle `i` carries an unknown: some fluid particle lies within the list's radius and
-/// Ma's normal-derivative row exists. `scratch` is reused (its contents are overwritten).
+/// Ma's stencil is non-degenerate (so its normal-derivative row exists), with S_nn / S_tt at least
+/// `min_normal_moment` ([`MaGradient::normal_moment_ratio`]; 0 accepts every such stencil).
 pub fn wall_is_wet(
     ma: &MaGradient,
     kind: &[Kind],
     nbrs: &NeighbourList,
     i: usize,
     normal: [f64; 2],
-    scratch: &mut Vec<(u32, f64)>,
+    min_normal_moment: f64,
 ) -> bool {
-    if !nbrs.of(i).iter().any(|&j| kind[j as usize] == Kind::Fluid) {
-        return false;
-    }
-    scratch.clear();
-    ma.normal_derivative_row(i, normal, scratch)
+    nbrs.of(i).iter().any(|&j| kind[j as usize] == Kind::Fluid)
+        && ma.normal_moment_ratio(i, normal).is_some_and(|r| r >= min_normal_moment)
 }
 
 /// Push the Neumann row (26b) of wall particle `i` into `out` as (particle, coefficient), diagonal first:
@@ -188,9 +186,8 @@ mod tests {
         let p: Vec<f64> = pos.iter().map(|x| rho0 * g * (0.3 - x[1])).collect();
         let dt = 1e-3;
         let mut row = Vec::new();
-        let mut scratch = Vec::new();
         for i in (0..pos.len()).filter(|&i| kind[i] == Kind::Wall) {
-            assert!(wall_is_wet(&ma, &kind, &nbrs, i, normal[i], &mut scratch));
+            assert!(wall_is_wet(&ma, &kind, &nbrs, i, normal[i], 0.0));
             row.clear();
             let b =
                 wall_neumann_row(&ma, i, normal[i], [0.0, -g * dt], [0.0, 0.0], [0.0; 2], rho0, dt, &mut row)

@@ -927,39 +927,27 @@ impl Projection {
         };
         self.unknowns.clear();
         {
-            // which particles carry an unknown, in parallel (a wall's test builds Ma's stencil), with each
-            // block's scratch row from the assembly chunks; then their columns in particle order
+            // which particles carry an unknown, in parallel (a wall's test builds Ma's stencil); then their
+            // columns in particle order
             let (nbrs, ma_include, surface_wall) = (&sys.nbrs, &self.ma_include, &self.surface_wall);
             let min_normal = self.params.wall_min_normal_moment;
-            let unknown = |i: usize, scratch: &mut Vec<(u32, f64)>| match p.kind[i] {
+            let unknown = |i: usize| match p.kind[i] {
                 Kind::Fluid => !fs[i],
                 Kind::Wall => {
                     ma_include[i]
                         && !surface_wall[i]
-                        && wall_is_wet(&ma, &p.kind, nbrs, i, p.normal[i], scratch)
-                        && (min_normal <= 0.0
-                            || ma.normal_moment_ratio(i, p.normal[i]).is_some_and(|r| r >= min_normal))
+                        && wall_is_wet(&ma, &p.kind, nbrs, i, p.normal[i], min_normal)
                 }
                 Kind::Dummy => false,
             };
-            let block = |c: usize, flags: &mut [bool], chunk: &mut RowChunk| {
-                for (k, f) in flags.iter_mut().enumerate() {
-                    *f = unknown(c * CHUNK_ROWS + k, &mut chunk.scratch);
-                }
-            };
-            debug_assert!(self.chunks.len() >= n.div_ceil(CHUNK_ROWS));
             if sys.threads > 1 {
                 self.is_unknown
-                    .par_chunks_mut(CHUNK_ROWS)
-                    .zip(self.chunks.par_iter_mut())
+                    .par_iter_mut()
                     .enumerate()
-                    .for_each(|(c, (flags, chunk))| block(c, flags, chunk));
+                    .with_min_len(256)
+                    .for_each(|(i, f)| *f = unknown(i));
             } else {
-                self.is_unknown
-                    .chunks_mut(CHUNK_ROWS)
-                    .zip(self.chunks.iter_mut())
-                    .enumerate()
-                    .for_each(|(c, (flags, chunk))| block(c, flags, chunk));
+                self.is_unknown.iter_mut().enumerate().for_each(|(i, f)| *f = unknown(i));
             }
             for i in 0..n {
                 if self.is_unknown[i] {
