@@ -14,11 +14,28 @@ fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_isphr-batch")
 }
 
-fn scratch(name: &str) -> PathBuf {
+/// A scratch directory under the system temp dir, removed when dropped (also when the test fails), so
+/// repeated test runs leave nothing behind.
+struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = PathBuf;
+    fn deref(&self) -> &PathBuf {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
+
+fn scratch(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("isphr-test-{name}-{}", std::process::id()));
     let _ = fs::remove_dir_all(&d);
     fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
 }
 
 fn parse(text: &str) -> Experiment {
