@@ -141,6 +141,10 @@ fn isph_r_steps_allocate_nothing_once_warm() {
         ..Default::default()
     };
     projection_steps_allocate_nothing(&mut IsphR::new(params), 0.008, 40, 40);
+    // every inner row swapped for ISPH's (`weak_row_ratio` below every row's ratio): the swap path
+    let swapped =
+        IsphRParams { rankine: RankineParams { weak_row_ratio: 1e-12, ..params.rankine }, ..params };
+    projection_steps_allocate_nothing(&mut IsphR::new(swapped), 0.008, 40, 40);
     // the small sloshing's configuration, on its case (on the closed dam break the `above_fluid` walls
     // change as the water runs up, and the matrix still reaches new sizes after 80 steps)
     let params = IsphRParams {

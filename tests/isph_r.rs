@@ -205,3 +205,61 @@ fn sloshing_wall_column_follows_theory_with_the_water_level_wall_at_zero() {
     assert!(wall1 >= 3.0 * quarter1, "without the census mask the wall column follows theory too");
     assert!(wall0 >= 3.0 * quarter0, "the earlier rule no longer shows the sinking wall column");
 }
+
+/// `weak_row_ratio` (docs/experiments.md, "A Rankine row that does not hold its own pressure"): a Rankine
+/// row whose off-diagonal entries outweigh its diagonal by more than the bound is replaced by ISPH's row
+/// (20a) with ISPH's right-hand side. A bound below every row's ratio swaps every inner row, so after one
+/// step from rest the pressure system is ISPH's entry for entry, and so is its solution. At the bound 10 no
+/// row of the still tank is weak (their ratios are about 2.7), so the system is the plain ISPH_R one bit for
+/// bit.
+#[test]
+fn weak_row_ratio_swaps_in_the_isph_row() {
+    use isphr::methods::projection::{Projection, ProjectionParams};
+    let case = still_tank(800, 1.8);
+    let setup = case.setup().unwrap();
+    let dt = 0.008 * setup.physics.t_ref();
+    let base = "alpha: 0.0, solver: sparse_lu, wall_surface: none";
+    let isph_r = |extra: &str| {
+        let mut sys = setup.system(1);
+        let params: IsphRParams = serde_yaml::from_str(&format!("{{{base}{extra}}}")).unwrap();
+        let mut m = IsphR::new(params);
+        m.prepare(&mut sys).unwrap();
+        let proj = m.projection_mut().expect("prepared");
+        proj.predict_and_solve(&mut sys, dt).unwrap();
+        let (a, b, x, u) = proj.last_system();
+        (a.clone(), b.to_vec(), x.to_vec(), u.to_vec())
+    };
+    let isph = {
+        let mut sys = setup.system(1);
+        let params: ProjectionParams = serde_yaml::from_str(&format!("{{{base}}}")).unwrap();
+        let mut m = Projection::isph(params);
+        m.prepare(&mut sys).unwrap();
+        m.predict_and_solve(&mut sys, dt).unwrap();
+        let (a, b, x, u) = m.last_system();
+        (a.clone(), b.to_vec(), x.to_vec(), u.to_vec())
+    };
+    let plain = isph_r("");
+    let all_swapped = isph_r(", weak_row_ratio: 1.0e-12");
+    let at_ten = isph_r(", weak_row_ratio: 10.0");
+    let same = |s: &(isphr::core::linear_solver::CsrMatrix, Vec<f64>, Vec<f64>, Vec<u32>),
+                t: &(isphr::core::linear_solver::CsrMatrix, Vec<f64>, Vec<f64>, Vec<u32>)| {
+        s.3 == t.3
+            && s.0.row_offsets() == t.0.row_offsets()
+            && s.0.col_indices() == t.0.col_indices()
+            && s.0.values() == t.0.values()
+            && s.1 == t.1
+            && s.2 == t.2
+    };
+    eprintln!(
+        "still tank, one step: {} unknowns; every row swapped equals ISPH: {}; bound 10 equals plain ISPH_R: \
+         {}; plain ISPH_R equals ISPH: {}",
+        plain.3.len(),
+        same(&all_swapped, &isph),
+        same(&at_ten, &plain),
+        same(&plain, &isph)
+    );
+    assert!(same(&all_swapped, &isph));
+    assert!(same(&at_ten, &plain));
+    // the comparison can tell the two rows apart
+    assert!(!same(&plain, &isph));
+}

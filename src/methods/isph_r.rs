@@ -22,10 +22,10 @@ use std::sync::OnceLock;
 use serde::de::{self, DeserializeSeed, Deserializer, IntoDeserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
-use super::projection::{InnerRows, PpeContext, Projection, ProjectionParams};
+use super::projection::{InnerRows, PpeContext, Projection, ProjectionParams, SphRows};
 use super::{Method, StepInfo};
 use crate::core::laplacian::rankine::MAX_N_THETA;
-use crate::core::laplacian::{CentreTerm, RankineOperator, RankineOptions};
+use crate::core::laplacian::{CentreTerm, CorrectedOptions, Laplacian, RankineOperator, RankineOptions};
 use crate::core::mls::{Mls, MlsBasis, MlsWeight};
 use crate::core::system::{StepError, System};
 
@@ -77,6 +77,11 @@ pub struct RankineParams {
     /// Weight θ of the particle-scale stabilisation θ (R_I/r_w)² (p^h_q(x_I) − p_I) of the row, 0 (the
     /// paper's row) [C, not in the paper; rankine.rs].
     pub stabilisation: f64,
+    /// An inner row whose diagonal is not negative or whose off-diagonal entries sum (in magnitude) to
+    /// more than this many times the diagonal's is replaced by the SPH Laplacian row (20a) of ISPH with its
+    /// right-hand side; 0 (default) keeps every Rankine row [C, not in the paper; docs/experiments.md, "A
+    /// Rankine row that does not hold its own pressure"].
+    pub weak_row_ratio: f64,
 }
 
 impl Default for RankineParams {
@@ -89,13 +94,22 @@ impl Default for RankineParams {
             rw_over_s: 2.5,
             centre_term: CentreTermParam::Mls,
             stabilisation: 0.0,
+            weak_row_ratio: 0.0,
         }
     }
 }
 
 /// The keys of [`RankineParams`], in serialisation order.
-const RANKINE_KEYS: [&str; 7] =
-    ["ri_factor", "n_theta", "mls_basis", "mls_weight", "rw_over_s", "centre_term", "stabilisation"];
+const RANKINE_KEYS: [&str; 8] = [
+    "ri_factor",
+    "n_theta",
+    "mls_basis",
+    "mls_weight",
+    "rw_over_s",
+    "centre_term",
+    "stabilisation",
+    "weak_row_ratio",
+];
 
 impl RankineParams {
     /// The operator settings for initial spacing `s` (m).
@@ -260,6 +274,9 @@ impl<'de, A: MapAccess<'de>> MapAccess<'de> for ProjectionKeys<'_, A> {
                 "stabilisation" => {
                     r.stabilisation = self.map.next_value_seed(Checked(non_negative_finite, PhantomData))?
                 }
+                "weak_row_ratio" => {
+                    r.weak_row_ratio = self.map.next_value_seed(Checked(non_negative_finite, PhantomData))?
+                }
                 _ if all_keys().contains(&key.as_str()) => {
                     return seed.deserialize(key.into_deserializer()).map(Some);
                 }
@@ -306,6 +323,8 @@ impl<'de> Deserialize<'de> for IsphRParams {
 pub struct IsphRRows {
     /// Operator settings (r_w and the cap of R_I in metres).
     pub opts: RankineOptions,
+    /// `weak_row_ratio` and the SPH Laplacian options of the row that replaces a weak one; None: off.
+    pub weak_row: Option<(f64, CorrectedOptions)>,
 }
 
 impl IsphRRows {
@@ -319,7 +338,17 @@ impl IsphRRows {
 impl InnerRows for IsphRRows {
     fn row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
         let op = self.operator(ctx);
+        let start = out.len();
         let (r, un) = op.rankine_row_and_normal_mean(i, ctx.u_star, out);
+        if let Some((ratio, options)) = self.weak_row {
+            // the candidates, and so the row, start with i itself
+            let diag = out[start].1;
+            let off: f64 = out[start + 1..].iter().map(|e| e.1.abs()).sum();
+            if !(diag < 0.0 && off <= ratio * -diag) {
+                out.truncate(start);
+                return SphRows { laplacian: Laplacian::Isph, options }.row(ctx, i, out);
+            }
+        }
         // (ρ0/Δt)·∫u*·∇φ dΩ with the semi-analytical integral (R_I/2)⟨u*·n⟩, and α(ρ_ref − ρ*)·(−∫φ dΩ)/Δt²
         // with −∫φ dΩ = R_I²/4: the two source terms of (19) integrated against the same test function as
         // the Laplacian, whose integral is the circle mean minus the centre value.
@@ -370,7 +399,11 @@ impl Method for IsphR {
     fn prepare(&mut self, sys: &mut System) -> Result<(), StepError> {
         let support_over_s = sys.kernel.support() / sys.s;
         self.params.rankine.check_support(support_over_s).map_err(|reason| StepError::Setup { reason })?;
-        let rows = IsphRRows { opts: self.params.rankine.options(sys.s) };
+        let weak = self.params.rankine.weak_row_ratio;
+        let rows = IsphRRows {
+            opts: self.params.rankine.options(sys.s),
+            weak_row: (weak > 0.0).then(|| (weak, self.params.projection.corrected_options())),
+        };
         let mut p = Projection::with_rows("isph_r", self.params.projection, Box::new(rows));
         p.prepare(sys)?;
         self.inner = Some(p);
@@ -521,7 +554,7 @@ mod tests {
         let ctx = inputs.ctx(&cloud);
         let mut row = Vec::new();
         for rp in settings() {
-            let rows = IsphRRows { opts: rp.options(cloud.s) };
+            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None };
             let op = rows.operator(&ctx);
             let (mut worst_sum, mut worst_b) = (0.0f64, 0.0f64);
             for i in 0..n {
@@ -559,7 +592,7 @@ mod tests {
         let u0 = [0.2, -0.6];
         let mut row = Vec::new();
         for rp in settings() {
-            let rows = IsphRRows { opts: rp.options(cloud.s) };
+            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None };
             let mut worst = 0.0f64;
             for i in cloud.interior() {
                 let mut inputs = Inputs::new(n, 0.0);
@@ -608,7 +641,7 @@ mod tests {
         density_form.rho_star.iter_mut().for_each(|r| *r = RHO0 - c * DT * DT / alpha);
         let mut row = Vec::new();
         for rp in settings().into_iter().filter(|r| r.mls_basis == MlsBasisParam::Quadratic) {
-            let rows = IsphRRows { opts: rp.options(cloud.s) };
+            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None };
             for (name, inputs) in [("divergence", &div_form), ("density", &density_form)] {
                 let ctx = inputs.ctx(&cloud);
                 let mut worst = 0.0f64;

@@ -371,7 +371,7 @@ impl ProjectionParams {
         }
     }
 
-    fn corrected_options(&self) -> CorrectedOptions {
+    pub(crate) fn corrected_options(&self) -> CorrectedOptions {
         CorrectedOptions {
             normaliser: match self.normaliser {
                 NormaliserParam::Tau => Normaliser::Tau,
