@@ -59,6 +59,7 @@ figures:
   - {kind: time_history, probe: p_left_100mm_fluid, filter: {particles: 2880}, name: fig23_p100_fluid_m2880}
   # the same with the y axis cut to the ordinary impacts (CISPH2's one 78 ρ0gd sample sets the range above)
   - {kind: time_history, probe: p_left_100mm_fluid, filter: {particles: 2880}, y_range: [-1.0, 4.0], name: fig23_p100_fluid_m2880_zoom}
+  - {kind: time_history, probe: p_left_100mm_fluid, filter: {particles: 8820}, y_range: [-1.0, 4.0], name: fig23_p100_fluid_m8820_zoom}
   - {kind: metric_vs_parameter, metric: p_left_100mm_impact_period, x: particles, log_y: false, name: impact_period_vs_m}
   - {kind: metric_vs_parameter, metric: p_left_100mm_impact_peak_mean, x: particles, log_y: false, name: impact_peak_vs_m}
   - {kind: metric_vs_parameter, metric: p_left_100mm_fluid_impact_peak_mean, x: particles, log_y: false, name: impact_peak_fluid_vs_m}

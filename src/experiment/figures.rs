@@ -693,9 +693,11 @@ fn job_label(r: &JobRecord) -> String {
     s
 }
 
-/// Cut each failed run's curve at its first point outside the y range of the other curves and the
-/// references widened by that range's height on each side, so that the last steps of a divergence do
-/// not squash the figure. With only failed runs and no reference, nothing is cut.
+/// Cut each failed run's curve where its final departure from the y range of the other curves and the
+/// references (widened by that range's height on each side) begins, so that the last steps of a
+/// divergence do not squash the figure. A departure is final unless the curve comes back and stays in
+/// the range for at least `max(10, 1 %)` of its points in a row: a spike in mid-run (an impact) after
+/// which the run goes on is kept. With only failed runs and no reference, nothing is cut.
 fn cut_where_failed_runs_leave_the_range(curves: &mut [Curve], failed: &[bool], references: &[Curve]) {
     let ys = curves
         .iter()
@@ -712,7 +714,21 @@ fn cut_where_failed_runs_leave_the_range(curves: &mut [Curve], failed: &[bool], 
     let span = (hi - lo).max(1e-12 * hi.abs().max(lo.abs()).max(1e-300));
     let (lo, hi) = (lo - span, hi + span);
     for (c, _) in curves.iter_mut().zip(failed).filter(|(_, &f)| f) {
-        if let Some(k) = c.points.iter().position(|p| !(p.1 >= lo && p.1 <= hi)) {
+        let back_for = (c.points.len() / 100).max(10);
+        // first point of the current departure, and how many points in a row are back inside since
+        let (mut departure, mut back) = (None, 0);
+        for (k, p) in c.points.iter().enumerate() {
+            if p.1 >= lo && p.1 <= hi {
+                back += 1;
+                if back >= back_for {
+                    departure = None;
+                }
+            } else {
+                departure.get_or_insert(k);
+                back = 0;
+            }
+        }
+        if let Some(k) = departure {
             c.points.truncate(k);
         }
     }
@@ -732,7 +748,8 @@ pub fn render_all(figures: &[FigureSpec], records: &[JobRecord], out: &Path) -> 
                 let mut references = Vec::new();
                 let mut overlays_done = false;
                 // failed jobs too, up to their failure: a run that diverged at t~ = 5 is a result of a
-                // time-history figure (labelled so), cut where it leaves the range of the others
+                // time-history figure (labelled so), cut where its final departure from the others' range
+                // begins
                 let mut sel: Vec<&JobRecord> = records
                     .iter()
                     .filter(|r| {
@@ -1321,6 +1338,14 @@ mod tests {
         assert_eq!(alone[0].points.len(), 2);
         cut_where_failed_runs_leave_the_range(&mut alone, &[true], &[line(&[(0.0, -1.0), (1.0, 1.0)])]);
         assert_eq!(alone[0].points, [(0.0, 0.0)]);
+        // a mid-run spike after which the run goes on inside the range for 10 points is kept; the final
+        // departure is cut, also when fewer than 10 points come back inside after it
+        let mut pts: Vec<(f64, f64)> = vec![(0.0, 0.5), (1.0, 5.0)];
+        pts.extend((2..12).map(|k| (k as f64, 0.5)));
+        pts.extend([(12.0, 1e9), (13.0, 0.5), (14.0, 1e12)]);
+        let mut spiky = vec![line(&[(0.0, 0.0), (1.0, 1.0)]), line(&pts)];
+        cut_where_failed_runs_leave_the_range(&mut spiky, &[false, true], &[]);
+        assert_eq!(spiky[1].points, pts[..12]);
     }
 
     #[test]
