@@ -258,6 +258,24 @@ fn weak_row_ratio_swaps_in_the_isph_row() {
         same(&at_ten, &plain),
         same(&plain, &isph)
     );
+    // a bad bound, or the combination whose α solve would read swapped rows in the wrong scaling, is
+    // refused; with α = 0 or the velocity correction the key is accepted
+    for (yaml, key) in [
+        ("{weak_row_ratio: -1.0}", "must be ≥ 0"),
+        (
+            "{weak_row_ratio: 10.0, alpha: 0.1, density_correction: position}",
+            "weak_row_ratio: not with alpha > 0",
+        ),
+    ] {
+        let err = serde_yaml::from_str::<IsphRParams>(yaml).expect_err(yaml).to_string();
+        assert!(err.contains(key), "{yaml}: {err}");
+    }
+    for yaml in [
+        "{weak_row_ratio: 10.0, alpha: 0.1, density_correction: velocity}",
+        "{weak_row_ratio: 10.0, alpha: 0.0}",
+    ] {
+        serde_yaml::from_str::<IsphRParams>(yaml).expect(yaml);
+    }
     assert!(same(&all_swapped, &isph));
     assert!(same(&at_ten, &plain));
     // the comparison can tell the two rows apart

@@ -22,7 +22,7 @@ use std::sync::OnceLock;
 use serde::de::{self, DeserializeSeed, Deserializer, IntoDeserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
-use super::projection::{InnerRows, PpeContext, Projection, ProjectionParams, SphRows};
+use super::projection::{DensityCorrection, InnerRows, PpeContext, Projection, ProjectionParams, SphRows};
 use super::{Method, StepInfo};
 use crate::core::laplacian::rankine::MAX_N_THETA;
 use crate::core::laplacian::{CentreTerm, CorrectedOptions, Laplacian, RankineOperator, RankineOptions};
@@ -309,6 +309,18 @@ impl<'de> Deserialize<'de> for IsphRParams {
                         "gradient_stabilisation: applies to ISPH, CISPH1 and CISPH2 (the SPH divergence \
                          (4b)), not to ISPH_R, whose velocity term is the circle integral: with it ISPH_R's step \
                          grows small velocities by 1.2 % per step instead of 0.04 % (dam break start, M = 800)",
+                    ));
+                }
+                if rankine.weak_row_ratio > 0.0
+                    && projection.alpha > 0.0
+                    && projection.density_correction == DensityCorrection::Position
+                {
+                    // the second solve takes the α part of each row's right-hand side from `density_rhs`,
+                    // which does not know which rows were swapped for ISPH's (a different scaling)
+                    return Err(de::Error::custom(
+                        "weak_row_ratio: not with alpha > 0 and density_correction: position (the α part of a \
+                         swapped row's right-hand side would be taken in the Rankine row's scaling); use \
+                         density_correction: velocity or alpha: 0",
                     ));
                 }
                 Ok(IsphRParams { projection, rankine })
