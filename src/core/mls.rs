@@ -5,6 +5,8 @@
 //! vanish for d ≥ r_w. Shepard fallback Φ_J = w_J/Σw for fewer than (terms + 1) neighbours or a near-singular
 //! A (Hadamard ratio det A/Π A_kk < 1e-12). No heap allocation per evaluation; dense algebra on stack arrays.
 
+use std::mem::MaybeUninit;
+
 use crate::core::neighbours::CellGrid;
 
 /// Smallest accepted Hadamard ratio det A / Π_k A_kk (∈ (0, 1]) before falling back to Shepard.
@@ -207,7 +209,10 @@ impl Mls {
         let mut wsum = 0.0;
         // the supported candidates' (index, particle, weight, basis) kept for the second pass while they fit here;
         // past that the second pass recomputes them (same values)
-        let mut kept = [(0u32, 0u32, 0.0f64, [0.0f64; N]); KEEP_MAX];
+        // (left uninitialised: zeroing its 64 entries took 3.4 % of an ISPH_R step; only the first `n_kept`
+        // are ever written and read)
+        let mut kept: [MaybeUninit<(u32, u32, f64, [f64; N])>; KEEP_MAX] =
+            [const { MaybeUninit::uninit() }; KEEP_MAX];
         let mut n_kept = 0usize;
         for (idx, j) in candidates.clone().into_iter().enumerate() {
             if let Some((w, p)) = self.weighted_basis::<N>(x, pos[j as usize]) {
@@ -220,7 +225,7 @@ impl Mls {
                     }
                 }
                 if n_kept < KEEP_MAX {
-                    kept[n_kept] = (idx as u32, j, w, p);
+                    kept[n_kept].write((idx as u32, j, w, p));
                     n_kept += 1;
                 }
             }
@@ -229,10 +234,13 @@ impl Mls {
             return MlsFit::Empty;
         }
         let all_kept = n_kept == count && count <= KEEP_MAX;
+        // SAFETY: the first `n_kept` entries were written above, and `MaybeUninit<T>` has T's layout
+        let kept: &[(u32, u32, f64, [f64; N])] =
+            unsafe { std::slice::from_raw_parts(kept.as_ptr().cast(), n_kept) };
         if count > N {
             if let Some(coef) = cholesky_solve_e1(&a) {
                 if all_kept {
-                    for &(idx, j, w, p) in &kept[..n_kept] {
+                    for &(idx, j, w, p) in kept {
                         let mut cp = 0.0;
                         for r in 0..N {
                             cp += coef[r] * p[r];
@@ -258,7 +266,7 @@ impl Mls {
         }
         let inv = 1.0 / wsum;
         if all_kept {
-            for &(idx, j, w, _) in &kept[..n_kept] {
+            for &(idx, j, w, _) in kept {
                 f(idx as usize, j, w * inv);
             }
             return MlsFit::Shepard;
