@@ -15,6 +15,10 @@ pub const MIN_HADAMARD_RATIO: f64 = 1e-12;
 /// Supported candidates whose weight and basis one fit keeps for its second pass.
 const KEEP_MAX: usize = 64;
 
+/// A supported candidate kept between the two passes of a fit: (index in the candidates, particle, weight,
+/// basis vector).
+type Kept<const N: usize> = (u32, u32, f64, [f64; N]);
+
 /// Polynomial basis of the MLS fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MlsBasis {
@@ -211,8 +215,7 @@ impl Mls {
         // past that the second pass recomputes them (same values)
         // (left uninitialised: zeroing its 64 entries took 3.4 % of an ISPH_R step; only the first `n_kept`
         // are ever written and read)
-        let mut kept: [MaybeUninit<(u32, u32, f64, [f64; N])>; KEEP_MAX] =
-            [const { MaybeUninit::uninit() }; KEEP_MAX];
+        let mut kept: [MaybeUninit<Kept<N>>; KEEP_MAX] = [const { MaybeUninit::uninit() }; KEEP_MAX];
         let mut n_kept = 0usize;
         for (idx, j) in candidates.clone().into_iter().enumerate() {
             if let Some((w, p)) = self.weighted_basis::<N>(x, pos[j as usize]) {
@@ -235,8 +238,7 @@ impl Mls {
         }
         let all_kept = n_kept == count && count <= KEEP_MAX;
         // SAFETY: the first `n_kept` entries were written above, and `MaybeUninit<T>` has T's layout
-        let kept: &[(u32, u32, f64, [f64; N])] =
-            unsafe { std::slice::from_raw_parts(kept.as_ptr().cast(), n_kept) };
+        let kept: &[Kept<N>] = unsafe { std::slice::from_raw_parts(kept.as_ptr().cast(), n_kept) };
         if count > N {
             if let Some(coef) = cholesky_solve_e1(&a) {
                 if all_kept {
