@@ -184,7 +184,13 @@ impl Mls {
     fn weighted_basis<const N: usize>(&self, x: [f64; 2], pj: [f64; 2]) -> Option<(f64, [f64; N])> {
         let dx = pj[0] - x[0];
         let dy = pj[1] - x[1];
-        let d = (dx * dx + dy * dy).sqrt();
+        let d2 = dx * dx + dy * dy;
+        // most candidates of a neighbour list lie outside r_w: rejected before the square root and division
+        // (with a margin, so the exact test below still decides every case near the edge)
+        if d2 > self.rw * self.rw * (1.0 + 1e-9) {
+            return None;
+        }
+        let d = d2.sqrt();
         let w = self.weight_at(d);
         if w <= 0.0 {
             return None;
