@@ -457,15 +457,16 @@ struct IluBlock {
     /// Column → position in the current row, a spare slot elsewhere (factorisation only).
     position_of_col: Vec<u32>,
     /// For the sweeps: row i of L (strict lower part) at `l_off[i]..l_off[i + 1]` of `l_cols`, `l_vals`;
-    /// row n − 1 − q of U (strict upper part) at `u_off[q]..u_off[q + 1]` of `u_cols`, `u_vals`; u_ii in
-    /// `u_diag`. Local indices.
+    /// row n − 1 − q of U (strict upper part) at `u_off[q]..u_off[q + 1]` of `u_cols`, `u_vals`; 1/u_ii
+    /// in `u_inv_diag` (a multiply in the backward sweep's dependency chain, not a division). Local
+    /// indices.
     l_off: Vec<u32>,
     l_cols: Vec<u32>,
     l_vals: Vec<f64>,
     u_off: Vec<u32>,
     u_cols: Vec<u32>,
     u_vals: Vec<f64>,
-    u_diag: Vec<f64>,
+    u_inv_diag: Vec<f64>,
 }
 
 /// faer LU state kept between calls.
@@ -966,7 +967,7 @@ impl IluBlock {
         for v in [&mut self.l_vals, &mut self.u_vals] {
             v.clear();
         }
-        self.u_diag.resize(m, 0.0);
+        self.u_inv_diag.resize(m, 0.0);
         for li in 0..m {
             let lower = lo[li] as usize..diag[li] as usize;
             self.l_cols.extend(cols[lower.clone()].iter().map(|&c| c - r0_32));
@@ -978,7 +979,7 @@ impl IluBlock {
             self.u_cols.extend(cols[upper.clone()].iter().map(|&c| c - r0_32));
             self.u_vals.extend_from_slice(&lu[upper]);
             self.u_off.push(self.u_cols.len() as u32);
-            self.u_diag[li] = lu[diag[li] as usize];
+            self.u_inv_diag[li] = 1.0 / lu[diag[li] as usize];
         }
         Ok(())
     }
@@ -994,7 +995,7 @@ impl IluBlock {
             let i = n - 1 - q;
             let upper = self.u_off[q] as usize..self.u_off[q + 1] as usize;
             let sum = row_dot(&self.u_cols[upper.clone()], &self.u_vals[upper], z);
-            z[i] = (z[i] - sum) / self.u_diag[i];
+            z[i] = (z[i] - sum) * self.u_inv_diag[i];
         }
     }
 }
