@@ -5,7 +5,7 @@
 //! A line is printed every EVERY steps, at every step whose largest acceleration exceeds ACCEL (env,
 //! in g; default 1) and at the failing step; the phase times at the end. `WATCH=i` lists particle i's
 //! neighbours after step 1; `BOX='k0 k1 x0 x1 y0 y1'` lists every particle in the box after steps
-//! k0…k1. The still tank of docs/experiments.md: `trace still_water '{}' cisph2 '{…}' 0.002 1108 92`
+//! k0…k1; `TRACK='i j …'` prints those particles after every step. The still tank of docs/experiments.md: `trace still_water '{}' cisph2 '{…}' 0.002 1108 92`
 //! (`{wall_offset: lattice}` for the lattice walls).
 use isphr::core::particles::Kind;
 use isphr::experiment::registry;
@@ -33,6 +33,9 @@ fn main() {
         assert_eq!(f.len(), 6, "BOX: 'k0 k1 x0 x1 y0 y1'");
         (f[0] as u64, f[1] as u64, [f[2], f[3], f[4], f[5]])
     });
+    let track: Vec<usize> = std::env::var("TRACK")
+        .map(|v| v.split_whitespace().map(|x| x.parse().expect("TRACK: particle indices")).collect())
+        .unwrap_or_default();
     let setup = case.setup().unwrap();
     let mut sys = setup.system(1);
     m.prepare(&mut sys).unwrap();
@@ -114,6 +117,19 @@ fn main() {
                     }
                 }
             }
+        }
+        for &i in &track {
+            let rgd = setup.physics.rho0 * g * setup.physics.l_ref;
+            println!(
+                "  track {k} {i} ({:.5}, {:.5}) u ({:.4}, {:.4}) p/ρgL {:.4} fs {} ρ*/ρ0 {:.4}",
+                p.pos[i][0],
+                p.pos[i][1],
+                p.vel[i][0],
+                p.vel[i][1],
+                p.p[i] / rgd,
+                p.free_surface[i],
+                p.rho[i] / setup.physics.rho0
+            );
         }
         if let Some(w) = watch {
             if k == 1 {

@@ -288,6 +288,30 @@ pub fn detect_free_surface(params: &FsParams, input: &FsInput, out: &mut [bool],
     }
 }
 
+/// Whether fluid particle `i` has fewer than `min` neighbours that its pressure row reads: fluid and wall
+/// particles with `read[j]` (the walls `surface_walls: absent` leaves out of every row do not count, nor do
+/// dummies). Such a particle (a splash, a filament, a particle beside a roof that no row reads) is made a
+/// free-surface particle: its row would be empty or degenerate.
+pub fn too_few_read_neighbours(
+    i: usize,
+    kind: &[Kind],
+    read: &[bool],
+    nbrs: &NeighbourList,
+    min: usize,
+) -> bool {
+    let mut count = 0;
+    for &j in nbrs.of(i) {
+        let j = j as usize;
+        if kind[j] != Kind::Dummy && read[j] {
+            count += 1;
+            if count >= min {
+                return false;
+            }
+        }
+    }
+    true
+}
+
 /// Initial flags from a geometric rule: `out[i]` = fluid ∧ `is_surface(i, pos[i])`.
 pub fn initial_flags_from_rule(
     pos: &[[f64; 2]],
@@ -698,6 +722,36 @@ mod tests {
         let p1 = FsParams { candidate_history_steps: 1, ..p };
         let c = detect_free_surface(&p1, &d.input(&hist), &mut out, false);
         assert_eq!((out, c.candidates), (vec![false; 3], 0));
+    }
+
+    #[test]
+    fn neighbours_no_row_reads_do_not_keep_a_particle_inside() {
+        // a fluid particle half a spacing under a roof of 7 wall particles, with 2 fluid neighbours (all
+        // within the 3.6 s of the list)
+        let s = 0.05;
+        let mut pos = vec![[0.0, 0.0], [-s, 0.0], [s, 0.0]];
+        let mut kind = vec![Kind::Fluid; 3];
+        for k in -3..=3 {
+            pos.push([k as f64 * s, 0.5 * s]);
+            kind.push(Kind::Wall);
+        }
+        pos.push([0.0, 1.5 * s]);
+        kind.push(Kind::Dummy);
+        let mut grid = CellGrid::new([-1.0, -1.0], [1.0, 1.0], 3.6 * s);
+        let mut nbrs = NeighbourList::default();
+        grid.build(&pos, 3.6 * s, &mut nbrs);
+        let n = pos.len();
+        assert_eq!(nbrs.of(0).len(), n - 1, "every particle is a neighbour of particle 0");
+        // every wall read: 2 fluid + 7 walls (the dummy never counts, even when marked read)
+        let all = vec![true; n];
+        assert!(!too_few_read_neighbours(0, &kind, &all, &nbrs, 6));
+        assert!(!too_few_read_neighbours(0, &kind, &all, &nbrs, 9));
+        assert!(too_few_read_neighbours(0, &kind, &all, &nbrs, 10));
+        // the roof left out of the rows (`surface_walls: absent`): only the 2 fluid neighbours are read
+        let fluid_only: Vec<bool> = (0..n).map(|j| kind[j] == Kind::Fluid).collect();
+        assert!(too_few_read_neighbours(0, &kind, &fluid_only, &nbrs, 6));
+        assert!(!too_few_read_neighbours(0, &kind, &fluid_only, &nbrs, 2));
+        assert!(too_few_read_neighbours(0, &kind, &fluid_only, &nbrs, 3));
     }
 
     #[test]

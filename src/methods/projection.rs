@@ -24,7 +24,9 @@ use super::{Method, StepInfo};
 use crate::core::boundary::{
     clamp_at_wall, extrapolate_dummy_pressure, nearest_wall_of_dummies, wall_is_wet, wall_neumann_row,
 };
-use crate::core::free_surface::{detect_free_surface, FsCounts, FsHistory, FsInput, FsMode, FsParams};
+use crate::core::free_surface::{
+    detect_free_surface, too_few_read_neighbours, FsCounts, FsHistory, FsInput, FsMode, FsParams,
+};
 use crate::core::laplacian::{Cisph1Gradient, CorrectedOptions, Laplacian, Normaliser, SphOperator};
 use crate::core::linear_solver::{
     canonical_row, CsrMatrix, LinearSolver, Preconditioner, SolveInfo, SolverKind, SolverParams,
@@ -235,9 +237,10 @@ pub struct ProjectionParams {
     pub fs_mode: FsModeParam,
     /// Density-ratio threshold of the free-surface tests, 0.90 [P].
     pub fs_rho_threshold: f64,
-    /// A fluid particle with fewer fluid and wall neighbours than this is a free-surface particle whatever
-    /// the tests say (a splash or filament, whose row would be empty or degenerate); 0 turns the rule off
-    /// [C, not in the paper].
+    /// A fluid particle with fewer fluid and wall neighbours than this that its row reads (walls that
+    /// `surface_walls: absent` leaves out do not count) is a free-surface particle whatever the tests say
+    /// (a splash or filament, whose row would be empty or degenerate); 0 turns the rule off [C, not in the
+    /// paper].
     pub fs_min_neighbours: usize,
     /// Steps of flag history that make candidates, 2 [P].
     pub fs_candidate_history_steps: usize,
@@ -850,17 +853,15 @@ impl Projection {
             };
             detect_free_surface(&self.params.fs_params(), &input, &mut self.fs_cur, sys.threads > 1)
         };
-        // a fluid particle with fewer than `fs_min_neighbours` fluid or wall neighbours (a splash, a thin
-        // filament) is a surface particle whatever the tests say: its row would be empty or degenerate
+        // a fluid particle with fewer than `fs_min_neighbours` fluid or wall neighbours that its row reads
+        // (a splash, a thin filament, a particle under a roof that `surface_walls: absent` leaves out) is a
+        // surface particle whatever the tests say: its row would be empty or degenerate
         let min_nb = self.params.fs_min_neighbours;
         if min_nb > 0 {
-            let (kind, nbrs) = (&sys.particles.kind, &sys.nbrs);
+            let (kind, nbrs, read) = (&sys.particles.kind, &sys.nbrs, &self.include);
             let one = |i: usize, fs: &mut bool| {
-                if kind[i] == Kind::Fluid && !*fs {
-                    let count = nbrs.of(i).iter().filter(|&&j| kind[j as usize] != Kind::Dummy).count();
-                    if count < min_nb {
-                        *fs = true;
-                    }
+                if kind[i] == Kind::Fluid && !*fs && too_few_read_neighbours(i, kind, read, nbrs, min_nb) {
+                    *fs = true;
                 }
             };
             if sys.threads > 1 {
