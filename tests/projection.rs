@@ -624,8 +624,15 @@ fn hydrostatic_single_solve_with_dummies_in_the_rows() {
 /// over the unknowns and the surface row (y_s the surface row's height), the system after the step and
 /// the free-surface flags before it.
 fn still_tank_wall_rows(keys: &str) -> (Vec<usize>, f64, isphr::core::system::System, Vec<bool>) {
+    still_tank_wall_rows_on(still_tank(800), keys)
+}
+
+/// [`still_tank_wall_rows`] on the still tank `case`.
+fn still_tank_wall_rows_on(
+    case: StillWater,
+    keys: &str,
+) -> (Vec<usize>, f64, isphr::core::system::System, Vec<bool>) {
     use isphr::core::particles::Kind;
-    let case = still_tank(800);
     let setup = case.setup().unwrap();
     let dt = 0.002 * setup.physics.t_ref();
     let (rho0, g, d) = (case.params.rho0, case.params.g, case.params.depth);
@@ -700,4 +707,55 @@ fn wall_min_normal_moment_keeps_the_still_tank_exact() {
     );
     assert_eq!(walls_0, walls_1);
     assert!(err_1 < 1e-8, "{err_1}");
+}
+
+/// `wall_surface: above_fluid_below_roof`: a roof that the fluid touches keeps its Neumann rows, where
+/// `above_fluid` puts every roof particle at p = 0 (no fluid lies above a roof). The still tank closed by a
+/// roof 1.5 s above the top row (so the roof is wet), the top row held at the surface (`fs_mode: static`,
+/// else the closed tank has no p = 0 anywhere), CISPH2 by LU. Under the new rule exactly the wet roof
+/// particles gain a row, the side walls above the water stay at p = 0 as under `above_fluid`, and the
+/// hydrostatic solution stays exact (§14.3: the roof's Neumann rows are exact for linear p).
+#[test]
+fn roof_walls_keep_their_rows_below_the_roof_rule() {
+    use isphr::core::particles::Kind;
+    let case = || {
+        let mut c = still_tank(800);
+        let s = (c.params.width * c.params.depth / 800.0).sqrt();
+        c.params.top_wall = true;
+        c.params.tank_height = c.params.depth + s;
+        c
+    };
+    let keys = |rule: &str| format!("wall_surface: {rule}, surface_walls: absent, fs_mode: static");
+    let (walls_a, err_a, sys, _) = still_tank_wall_rows_on(case(), &keys("above_fluid"));
+    let (walls_r, err_r, _, _) = still_tank_wall_rows_on(case(), &keys("above_fluid_below_roof"));
+    let p = &sys.particles;
+    let roof_y = p
+        .pos
+        .iter()
+        .zip(&p.kind)
+        .filter(|(_, &k)| k == Kind::Wall)
+        .map(|(x, _)| x[1])
+        .fold(f64::MIN, f64::max);
+    let is_roof = |w: usize| (p.pos[w][1] - roof_y).abs() < 1e-12;
+    let wet_roof: Vec<usize> = (0..p.len())
+        .filter(|&w| p.kind[w] == Kind::Wall && is_roof(w))
+        .filter(|&w| sys.nbrs.of(w).iter().any(|&j| p.kind[j as usize] == Kind::Fluid))
+        .collect();
+    eprintln!(
+        "wall unknowns above_fluid {} (roof {}), below_roof {} (roof {}); wet roof particles {}; hydrostatic \
+         error {err_a:.3e} / {err_r:.3e}",
+        walls_a.len(),
+        walls_a.iter().filter(|&&w| is_roof(w)).count(),
+        walls_r.len(),
+        walls_r.iter().filter(|&&w| is_roof(w)).count(),
+        wet_roof.len()
+    );
+    assert!(wet_roof.len() > 10, "the roof is wet along its length");
+    assert!(walls_a.iter().all(|&w| !is_roof(w)), "above_fluid: no roof particle has a row");
+    let mut expected: Vec<usize> = walls_a.iter().copied().chain(wet_roof.iter().copied()).collect();
+    expected.sort_unstable();
+    let mut got = walls_r.clone();
+    got.sort_unstable();
+    assert_eq!(got, expected, "below_roof: the rows of above_fluid and every wet roof particle");
+    assert!(err_a < 1e-8 && err_r < 1e-8, "{err_a} {err_r}");
 }

@@ -185,8 +185,13 @@ pub enum WallSurface {
     None,
     /// A wet wall particle with ρ*/ρ0 ≤ `fs_rho_threshold` [default].
     Density,
-    /// A wet wall particle with no fluid neighbour higher than itself (along −g_eff).
+    /// A wet wall particle with no fluid neighbour higher than itself (along −g_eff). A roof is always such
+    /// a wall (no fluid lies above it), so under this rule a roof never carries a Neumann row.
     AboveFluid,
+    /// As `above_fluid`, but walls that face down (inward normal n with n·up < −1/2: the roof and its
+    /// corners) are left to the wet test: a roof that fluid touches carries its Neumann row, as any wet
+    /// wall does [C, not in the paper].
+    AboveFluidBelowRoof,
 }
 
 /// Linear solver (§10, §15 Q16).
@@ -785,12 +790,19 @@ impl Projection {
                             || match wall_surface {
                                 WallSurface::None => false,
                                 WallSurface::Density => rho_ratio[i] <= threshold,
-                                WallSurface::AboveFluid => !nbrs.of(i).iter().any(|&j| {
-                                    let q = p.pos[j as usize];
-                                    let xi = p.pos[i];
-                                    p.kind[j as usize] == Kind::Fluid
-                                        && (q[0] - xi[0]) * up[0] + (q[1] - xi[1]) * up[1] > 0.0
-                                }),
+                                WallSurface::AboveFluidBelowRoof
+                                    if p.normal[i][0] * up[0] + p.normal[i][1] * up[1] < -0.5 =>
+                                {
+                                    false
+                                }
+                                WallSurface::AboveFluid | WallSurface::AboveFluidBelowRoof => {
+                                    !nbrs.of(i).iter().any(|&j| {
+                                        let q = p.pos[j as usize];
+                                        let xi = p.pos[i];
+                                        p.kind[j as usize] == Kind::Fluid
+                                            && (q[0] - xi[0]) * up[0] + (q[1] - xi[1]) * up[1] > 0.0
+                                    })
+                                }
                             };
                         (!(absent && surface), surface)
                     }
