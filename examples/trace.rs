@@ -5,8 +5,9 @@
 //! A line is printed every EVERY steps, at every step whose largest acceleration exceeds ACCEL (env,
 //! in g; default 1) and at the failing step; the phase times at the end. `WATCH=i` lists particle i's
 //! neighbours after step 1; `BOX='k0 k1 x0 x1 y0 y1'` lists every particle in the box after steps
-//! k0…k1; `TRACK='i j …'` prints those particles after every step. The still tank of docs/experiments.md: `trace still_water '{}' cisph2 '{…}' 0.002 1108 92`
-//! (`{wall_offset: lattice}` for the lattice walls).
+//! k0…k1; `TRACK='i j …'` prints those particles after every step. The still tank of
+//! docs/experiments.md: `trace still_water '{}' cisph2 '{…}' 0.002 1108 92` (`{wall_offset: lattice}` for
+//! the lattice walls).
 use isphr::core::particles::Kind;
 use isphr::experiment::registry;
 
