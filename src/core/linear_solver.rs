@@ -50,7 +50,20 @@ fn row_dot(cols: &[u32], vals: &[f64], x: &[f64]) -> f64 {
 /// column summed in increasing order of value (so the sum does not depend on the order they came in).
 /// Returns the number of pairs left at the front of `row`. In place and allocation-free.
 pub fn canonical_row(row: &mut [(usize, f64)]) -> usize {
-    row.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    // An insertion sort: a row is a few dozen pairs in a few ascending runs (the neighbour list's cell
+    // order), where it moves few pairs and beat the library sort. The order is total (a tie is two equal
+    // pairs), so any sort gives the same row.
+    let before =
+        |a: &(usize, f64), b: &(usize, f64)| a.0 < b.0 || (a.0 == b.0 && a.1.total_cmp(&b.1).is_lt());
+    for k in 1..row.len() {
+        let e = row[k];
+        let mut m = k;
+        while m > 0 && before(&e, &row[m - 1]) {
+            row[m] = row[m - 1];
+            m -= 1;
+        }
+        row[m] = e;
+    }
     let mut w = 0;
     for r in 0..row.len() {
         if w > 0 && row[w - 1].0 == row[r].0 {

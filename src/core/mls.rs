@@ -15,6 +15,9 @@ pub const MIN_HADAMARD_RATIO: f64 = 1e-12;
 /// Supported candidates whose weight and basis one fit keeps for its second pass.
 const KEEP_MAX: usize = 64;
 
+/// Most candidates of one [`Mls::for_each_shape_batch`] call.
+pub const BATCH_CANDIDATES_MAX: usize = 128;
+
 /// A supported candidate kept between the two passes of a fit: (index in the candidates, particle, weight,
 /// basis vector).
 type Kept<const N: usize> = (u32, u32, f64, [f64; N]);
@@ -179,6 +182,133 @@ impl Mls {
         }
     }
 
+    /// The fits at the `P` points (`xs[p]`, `ys[p]`) over one candidate slice, evaluated together: one pass
+    /// over the candidates for all points, so the distances, weights, bases and shape functions of the P
+    /// points vectorise. Writes Φ_k(x_p) into `phi[k][p]` for every candidate k (0 where k is outside the
+    /// point's support) and returns each point's fit. Every value is computed with the operations, in the
+    /// order, of [`Self::for_each_shape`] at that point, so it is bit-identical to it. At most
+    /// [`BATCH_CANDIDATES_MAX`] candidates; `phi` holds at least as many rows.
+    #[inline(always)]
+    pub fn shapes_batch<const P: usize>(
+        &self,
+        xs: &[f64; P],
+        ys: &[f64; P],
+        pos: &[[f64; 2]],
+        candidates: &[u32],
+        phi: &mut [[f64; P]],
+    ) -> [MlsFit; P] {
+        assert!(candidates.len() <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
+        assert!(phi.len() >= candidates.len());
+        match self.basis {
+            MlsBasis::Linear => self.batch_n::<3, P>(xs, ys, pos, candidates, phi),
+            MlsBasis::Quadratic => self.batch_n::<6, P>(xs, ys, pos, candidates, phi),
+        }
+    }
+
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    fn batch_n<const N: usize, const P: usize>(
+        &self,
+        xs: &[f64; P],
+        ys: &[f64; P],
+        pos: &[[f64; 2]],
+        candidates: &[u32],
+        phi: &mut [[f64; P]],
+    ) -> [MlsFit; P] {
+        let rw = self.rw;
+        let cut2 = rw * rw * (1.0 + 1e-9);
+        let quartic = self.weight == MlsWeight::Quartic;
+        // moments a[r][c][point] (upper triangle), support counts and weight sums per point
+        let mut a = [[[0.0; P]; N]; N];
+        let mut count = [0usize; P];
+        let mut wsum = [0.0; P];
+        // each candidate's weight and basis at every point, for the second pass (a zero weight: unsupported);
+        // left uninitialised, only the first `candidates.len()` are written and read
+        let mut kw: [MaybeUninit<[f64; P]>; BATCH_CANDIDATES_MAX] =
+            [const { MaybeUninit::uninit() }; BATCH_CANDIDATES_MAX];
+        let mut kb: [MaybeUninit<[[f64; P]; N]>; BATCH_CANDIDATES_MAX] =
+            [const { MaybeUninit::uninit() }; BATCH_CANDIDATES_MAX];
+        for (k, &j) in candidates.iter().enumerate() {
+            let q = pos[j as usize];
+            let mut w = [0.0; P];
+            let mut b = [[0.0; P]; N];
+            for p in 0..P {
+                // as `weighted_basis`, lane by lane (an unsupported lane gets weight 0, which adds exact
+                // zeros to the sums below)
+                let dx = q[0] - xs[p];
+                let dy = q[1] - ys[p];
+                let d2 = dx * dx + dy * dy;
+                let wd = if quartic {
+                    // `weight_at` without its branches: (q < 1) selects below
+                    let q = d2.sqrt() / rw;
+                    let q2 = q * q;
+                    let poly = 1.0 - 6.0 * q2 + 8.0 * q2 * q - 3.0 * q2 * q2;
+                    if q < 1.0 {
+                        poly
+                    } else {
+                        0.0
+                    }
+                } else {
+                    self.weight_at(d2.sqrt())
+                };
+                w[p] = if d2 <= cut2 && wd > 0.0 { wd } else { 0.0 };
+                let (xi, zeta) = (dx / rw, dy / rw);
+                let full = [1.0, xi, zeta, xi * xi, xi * zeta, zeta * zeta];
+                for r in 0..N {
+                    b[r][p] = full[r];
+                }
+            }
+            for p in 0..P {
+                count[p] += (w[p] > 0.0) as usize;
+                wsum[p] += w[p];
+            }
+            for r in 0..N {
+                for c in r..N {
+                    for p in 0..P {
+                        let wp = w[p] * b[r][p];
+                        a[r][c][p] += wp * b[c][p];
+                    }
+                }
+            }
+            kw[k].write(w);
+            kb[k].write(b);
+        }
+        let m = candidates.len();
+        // SAFETY: the first `m` entries were written above, and `MaybeUninit<T>` has T's layout
+        let kw: &[[f64; P]] = unsafe { std::slice::from_raw_parts(kw.as_ptr().cast(), m) };
+        let kb: &[[[f64; P]; N]] = unsafe { std::slice::from_raw_parts(kb.as_ptr().cast(), m) };
+        // per point: the full fit's coefficients (coef[r][p]), or the Shepard factor 1/Σw
+        let mut fits = [MlsFit::Empty; P];
+        let (coef, ok) = cholesky_solve_e1_lanes::<N, P>(&a);
+        let mut full = [false; P];
+        let mut inv = [0.0; P];
+        for p in 0..P {
+            if count[p] == 0 {
+                continue;
+            }
+            if count[p] > N && ok[p] {
+                full[p] = true;
+                fits[p] = MlsFit::Full;
+                continue;
+            }
+            inv[p] = 1.0 / wsum[p];
+            fits[p] = MlsFit::Shepard;
+        }
+        for k in 0..m {
+            let (w, b) = (&kw[k], &kb[k]);
+            let mut out = [0.0; P];
+            for p in 0..P {
+                let mut cp = 0.0;
+                for r in 0..N {
+                    cp += coef[r][p] * b[r][p];
+                }
+                out[p] = if full[p] { w[p] * cp } else { w[p] * inv[p] };
+            }
+            phi[k] = out;
+        }
+        fits
+    }
+
     /// Weight and basis vector of candidate j at `x`, or None outside the support.
     #[inline]
     fn weighted_basis<const N: usize>(&self, x: [f64; 2], pj: [f64; 2]) -> Option<(f64, [f64; N])> {
@@ -286,6 +416,73 @@ impl Mls {
         }
         MlsFit::Shepard
     }
+}
+
+/// [`cholesky_solve_e1`] on P matrices at once, `a[r][c][p]` (upper triangle): the same operations in the
+/// same order in each lane, so each lane's coefficients are bit-identical to it where `ok[p]` (where it
+/// returns Some); elsewhere the lane's coefficients are meaningless.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn cholesky_solve_e1_lanes<const N: usize, const P: usize>(
+    a: &[[[f64; P]; N]; N],
+) -> ([[f64; P]; N], [bool; P]) {
+    // every loop over the lanes p is innermost, so that it vectorises
+    let mut l = [[[0.0; P]; N]; N];
+    let mut hadamard = [1.0; P];
+    let mut ok = [true; P];
+    for k in 0..N {
+        let mut d = a[k][k];
+        for m in 0..k {
+            for p in 0..P {
+                d[p] -= l[k][m][p] * l[k][m][p];
+            }
+        }
+        for p in 0..P {
+            let akk = a[k][k][p];
+            ok[p] &= akk > 0.0 && d[p] > 0.0;
+            hadamard[p] *= d[p] / akk;
+            l[k][k][p] = d[p].sqrt();
+        }
+        for r in k + 1..N {
+            let mut s = a[k][r];
+            for m in 0..k {
+                for p in 0..P {
+                    s[p] -= l[r][m][p] * l[k][m][p];
+                }
+            }
+            for p in 0..P {
+                l[r][k][p] = s[p] / l[k][k][p];
+            }
+        }
+    }
+    for p in 0..P {
+        ok[p] &= hadamard[p] >= MIN_HADAMARD_RATIO;
+    }
+    let mut y = [[0.0; P]; N];
+    for r in 0..N {
+        let mut s = [if r == 0 { 1.0 } else { 0.0 }; P];
+        for m in 0..r {
+            for p in 0..P {
+                s[p] -= l[r][m][p] * y[m][p];
+            }
+        }
+        for p in 0..P {
+            y[r][p] = s[p] / l[r][r][p];
+        }
+    }
+    let mut c = [[0.0; P]; N];
+    for r in (0..N).rev() {
+        let mut s = y[r];
+        for m in r + 1..N {
+            for p in 0..P {
+                s[p] -= l[m][r][p] * c[m][p];
+            }
+        }
+        for p in 0..P {
+            c[r][p] = s[p] / l[r][r][p];
+        }
+    }
+    (c, ok)
 }
 
 /// Solve A c = e₁ for a symmetric positive definite A given by its upper triangle (a[r][c], c ≥ r), by
@@ -435,6 +632,62 @@ mod tests {
         let x = [0.5, 0.5];
         let v = m.interpolate(x, &pos, 0..pos.len() as u32, &f);
         assert!((v - 0.25).abs() > 1e-2 * (2.5 * s) * (2.5 * s), "error {}", v - 0.25);
+    }
+
+    /// The batched fits equal the one-point fits bit for bit, point by point: full fits inside the cloud,
+    /// Shepard fits at its edge and on a line of particles, and empty supports beyond it, for every basis
+    /// and weight.
+    #[test]
+    fn batched_shapes_are_the_one_point_shapes_bit_for_bit() {
+        let (mut pos, s) = disordered(11);
+        // a line of particles far from the cloud: a singular moment matrix (Shepard) at points on it
+        pos.extend((0..6).map(|k| [3.0 + 0.05 * k as f64, 3.0]));
+        let mut rng = SplitMix64::new(7);
+        let mut fits_seen = [0usize; 3];
+        for m in all_settings(s) {
+            for round in 0..40 {
+                // eight points spread ±2 s about a centre inside the cloud, at its edge, beyond it, or on
+                // the line (where they stay on it); the candidates are the particles within 5 s of it
+                let c = match round % 4 {
+                    0 => [0.2 + 0.6 * rng.next_f64(), 0.2 + 0.6 * rng.next_f64()],
+                    1 => [-0.05, 0.2 + 0.6 * rng.next_f64()],
+                    2 => [1.0 + 2.6 * s, 0.5],
+                    _ => [3.1, 3.0],
+                };
+                let cands: Vec<u32> = (0..pos.len() as u32)
+                    .filter(|&j| {
+                        let q = pos[j as usize];
+                        (q[0] - c[0]).hypot(q[1] - c[1]) < 5.0 * s
+                    })
+                    .collect();
+                let mut spread = || 2.0 * s * (2.0 * rng.next_f64() - 1.0);
+                let xs: [f64; 8] = std::array::from_fn(|_| c[0] + spread());
+                let ys: [f64; 8] =
+                    std::array::from_fn(|_| if round % 4 == 3 { c[1] } else { c[1] + spread() });
+                let mut phi = vec![[f64::NAN; 8]; cands.len()];
+                let fits = m.shapes_batch(&xs, &ys, &pos, &cands, &mut phi);
+                for p in 0..8 {
+                    let mut one = vec![None; cands.len()];
+                    let fit = m.for_each_shape([xs[p], ys[p]], &pos, cands.iter().copied(), |idx, _, v| {
+                        one[idx] = Some(v)
+                    });
+                    assert_eq!(fits[p], fit, "{m:?} at ({}, {})", xs[p], ys[p]);
+                    fits_seen[fit as usize] += 1;
+                    for k in 0..cands.len() {
+                        match one[k] {
+                            Some(v) => assert_eq!(
+                                phi[k][p].to_bits(),
+                                v.to_bits(),
+                                "{m:?}: point {p}, candidate {k}"
+                            ),
+                            // outside the support: a zero of either sign, which adds nothing to a sum
+                            None => assert_eq!(phi[k][p], 0.0, "{m:?}: point {p}, candidate {k}"),
+                        }
+                    }
+                }
+            }
+        }
+        assert!(fits_seen.iter().all(|&c| c > 0), "every kind of fit is exercised: {fits_seen:?}");
     }
 
     #[test]

@@ -15,6 +15,7 @@ pub mod particles;
 pub mod probes;
 pub mod rng;
 pub mod shifting;
+pub mod simd;
 pub mod step_modes;
 pub mod system;
 pub mod time_loop;

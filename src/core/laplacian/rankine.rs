@@ -15,8 +15,9 @@
 
 use std::sync::OnceLock;
 
-use crate::core::mls::{Mls, MlsBasis, MlsFit};
+use crate::core::mls::{Mls, MlsBasis, MlsFit, BATCH_CANDIDATES_MAX};
 use crate::core::neighbours::NeighbourList;
+use crate::core::simd::Simd;
 
 /// Largest supported number of circle points.
 pub const MAX_N_THETA: usize = 64;
@@ -24,6 +25,10 @@ pub const MAX_N_THETA: usize = 64;
 /// Most candidates within r_w + R_I that a row keeps on the stack (about 30 at r_w = 2.5 s, R_I = s/2);
 /// a row with more fits over its whole neighbour list.
 const NEAR_MAX: usize = 128;
+const _: () = assert!(NEAR_MAX <= BATCH_CANDIDATES_MAX);
+
+/// Circle points fitted together by one [`Mls::for_each_shape_batch`] call.
+const BATCH: usize = 8;
 
 /// Centre term p^h(x_I) of the circle-mean row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -210,10 +215,9 @@ impl<'a> RankineOperator<'a> {
             }
         }
         let normal_mean = if m == usize::MAX {
-            self.circle_fits(i, r, u, self.candidates(i), |k| k, start, out)
+            self.circle_fits(i, r, u, self.candidates(i), None, |k| k, start, out)
         } else {
-            let (near_idx, near_j) = (&near_idx[..m], &near_j[..m]);
-            self.circle_fits(i, r, u, near_j.iter().copied(), |k| near_idx[k] as usize, start, out)
+            self.near_fits(i, r, u, &near_idx[..m], &near_j[..m], start, out)
         };
         let mut w = start + 1;
         for r in start + 1..out.len() {
@@ -226,15 +230,90 @@ impl<'a> RankineOperator<'a> {
         (r, normal_mean)
     }
 
-    /// The MLS fits of `circle_row` over `cands` (I first), whose k-th member is candidate `slot(k)` of
-    /// the row at `out[start..]`; returns the circle mean of u·e_k (0 without u).
+    /// `circle_fits` over the near candidates `near_j` (slots `near_idx`), in the widest vector build this
+    /// processor runs ([`Simd::best`]): the batched fits vectorise across their eight points, and every
+    /// build does the same operations in the same order, so the rows are bit-identical.
     #[allow(clippy::too_many_arguments)]
+    fn near_fits(
+        &self,
+        i: usize,
+        r: f64,
+        u: Option<&[[f64; 2]]>,
+        near_idx: &[u32],
+        near_j: &[u32],
+        start: usize,
+        out: &mut [(u32, f64)],
+    ) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        match Simd::best() {
+            // SAFETY: `Simd::best` reports only builds this processor runs
+            Simd::Avx512 => return unsafe { self.near_fits_avx512(i, r, u, near_idx, near_j, start, out) },
+            Simd::Avx2 => return unsafe { self.near_fits_avx2(i, r, u, near_idx, near_j, start, out) },
+            Simd::Portable => {}
+        }
+        self.near_fits_portable(i, r, u, near_idx, near_j, start, out)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn near_fits_portable(
+        &self,
+        i: usize,
+        r: f64,
+        u: Option<&[[f64; 2]]>,
+        near_idx: &[u32],
+        near_j: &[u32],
+        start: usize,
+        out: &mut [(u32, f64)],
+    ) -> f64 {
+        self.circle_fits(i, r, u, near_j.iter().copied(), Some(near_j), |k| near_idx[k] as usize, start, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn near_fits_avx2(
+        &self,
+        i: usize,
+        r: f64,
+        u: Option<&[[f64; 2]]>,
+        near_idx: &[u32],
+        near_j: &[u32],
+        start: usize,
+        out: &mut [(u32, f64)],
+    ) -> f64 {
+        self.near_fits_portable(i, r, u, near_idx, near_j, start, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn near_fits_avx512(
+        &self,
+        i: usize,
+        r: f64,
+        u: Option<&[[f64; 2]]>,
+        near_idx: &[u32],
+        near_j: &[u32],
+        start: usize,
+        out: &mut [(u32, f64)],
+    ) -> f64 {
+        self.near_fits_portable(i, r, u, near_idx, near_j, start, out)
+    }
+
+    /// The MLS fits of `circle_row` over `cands` (I first), whose k-th member is candidate `slot(k)` of
+    /// the row at `out[start..]`; returns the circle mean of u·e_k (0 without u). `slice`, the same
+    /// candidates as a slice if there is one, lets the circle points be fitted eight at a time
+    /// ([`Mls::for_each_shape_batch`]: the same sums in the same order as one point at a time).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn circle_fits<C>(
         &self,
         i: usize,
         r: f64,
         u: Option<&[[f64; 2]]>,
         cands: C,
+        slice: Option<&[u32]>,
         slot: impl Fn(usize) -> usize,
         start: usize,
         out: &mut [(u32, f64)],
@@ -243,9 +322,50 @@ impl<'a> RankineOperator<'a> {
         C: Iterator<Item = u32> + Clone,
     {
         let xi = self.pos[i];
-        let inv_n = 1.0 / self.opts.n_theta as f64;
+        let n_theta = self.opts.n_theta;
+        let inv_n = 1.0 / n_theta as f64;
         let mut normal_mean = 0.0;
-        for e in &self.dirs[..self.opts.n_theta] {
+        let mut k0 = 0;
+        if let Some(cs) = slice {
+            let mut phi = [[0.0; BATCH]; NEAR_MAX];
+            let phi = &mut phi[..cs.len()];
+            while k0 + BATCH <= n_theta {
+                let dirs = &self.dirs[k0..k0 + BATCH];
+                let ex: [f64; BATCH] = std::array::from_fn(|p| dirs[p][0]);
+                let ey: [f64; BATCH] = std::array::from_fn(|p| dirs[p][1]);
+                let xs: [f64; BATCH] = std::array::from_fn(|p| xi[0] + r * ex[p]);
+                let ys: [f64; BATCH] = std::array::from_fn(|p| xi[1] + r * ey[p]);
+                let fits = self.opts.mls.shapes_batch(&xs, &ys, self.pos, cs, phi);
+                // The sums of the one-point-at-a-time loop below, in its order for each accumulator: every
+                // slot takes its points in turn (a point without support adds an exact zero), and the owner
+                // I (slot 0) takes 1/N_θ for a point with no candidate in its support, where that point's
+                // turn comes.
+                let mut un = [0.0; BATCH];
+                for (k, ph) in phi.iter().enumerate() {
+                    let s = slot(k);
+                    let o = &mut out[start + s].1;
+                    for p in 0..BATCH {
+                        *o += if s == 0 && fits[p] == MlsFit::Empty { inv_n } else { inv_n * ph[p] };
+                    }
+                    if let Some(u) = u {
+                        let uj = u[cs[k] as usize];
+                        for p in 0..BATCH {
+                            un[p] += ph[p] * (uj[0] * ex[p] + uj[1] * ey[p]);
+                        }
+                    }
+                }
+                for p in 0..BATCH {
+                    if fits[p] == MlsFit::Empty {
+                        if let Some(u) = u {
+                            un[p] = u[i][0] * ex[p] + u[i][1] * ey[p];
+                        }
+                    }
+                    normal_mean += inv_n * un[p];
+                }
+                k0 += BATCH;
+            }
+        }
+        for e in &self.dirs[k0..n_theta] {
             let x = [xi[0] + r * e[0], xi[1] + r * e[1]];
             let mut un = 0.0;
             let fit = self.opts.mls.for_each_shape(x, self.pos, cands.clone(), |idx, j, phi| {
