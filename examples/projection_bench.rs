@@ -6,7 +6,7 @@
 //! [reps=5]
 //!
 //! Environment: REUSE=k (`preconditioner_reuse_steps`), ILU_BLOCKS=b (`ilu_blocks`), SHIFT=1 (Lind et al.'s
-//! shifting, as in the benchmark files), EVERY=k (iterations per solve over each k steps), ORDER (below).
+//! shifting, as in the benchmark files), STAB=θ (ISPH_R's `stabilisation`), EVERY=k (iterations per solve over each k steps), ORDER (below).
 
 use std::time::Instant;
 
@@ -55,7 +55,10 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     let every: u64 = std::env::var("EVERY").ok().map_or(0, |v| v.parse().expect("EVERY: a step count"));
     let mut it_window = 0u64;
     let mut proj = if method == "isph" { Projection::isph(pp) } else { Projection::cisph2(pp) };
-    let mut isphr = IsphR::new(IsphRParams { projection: pp, ..Default::default() });
+    // STAB=θ: ISPH_R's row stabilisation (`stabilisation`, 2 in the benchmark files; default 0)
+    let stabilisation = std::env::var("STAB").ok().map_or(0.0, |v| v.parse().expect("STAB: a number"));
+    let rankine = isphr::methods::isph_r::RankineParams { stabilisation, ..Default::default() };
+    let mut isphr = IsphR::new(IsphRParams { projection: pp, rankine });
     let is_r = method == "isph_r";
     let dt_tilde = if is_r { 0.008 } else { 0.002 };
     let dt = dt_tilde * setup.physics.t_ref();
