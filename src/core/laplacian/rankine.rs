@@ -189,6 +189,18 @@ impl<'a> RankineOperator<'a> {
     }
 
     fn circle_row(&self, i: usize, u: Option<&[[f64; 2]]>, out: &mut Vec<(u32, f64)>) -> (f64, f64) {
+        self.circle_row_in(i, u, out, Some(Simd::best()))
+    }
+
+    /// `circle_row` with the circle points fitted eight at a time in the vector build `batched`, or one at
+    /// a time (`None`); the rows are the same bit for bit (test `batched_rows_are_the_one_point_rows`).
+    fn circle_row_in(
+        &self,
+        i: usize,
+        u: Option<&[[f64; 2]]>,
+        out: &mut Vec<(u32, f64)>,
+        batched: Option<Simd>,
+    ) -> (f64, f64) {
         let start = out.len();
         out.extend(self.candidates(i).map(|j| (j, 0.0)));
         let r = self.radius(i);
@@ -214,10 +226,13 @@ impl<'a> RankineOperator<'a> {
                 m += 1;
             }
         }
-        let normal_mean = if m == usize::MAX {
-            self.circle_fits(i, r, u, self.candidates(i), None, |k| k, start, out)
-        } else {
-            self.near_fits(i, r, u, &near_idx[..m], &near_j[..m], start, out)
+        let normal_mean = match (m, batched) {
+            (usize::MAX, _) => self.circle_fits(i, r, u, self.candidates(i), None, |k| k, start, out),
+            (_, None) => {
+                let (near_idx, near_j) = (&near_idx[..m], &near_j[..m]);
+                self.circle_fits(i, r, u, near_j.iter().copied(), None, |k| near_idx[k] as usize, start, out)
+            }
+            (_, Some(simd)) => self.near_fits(i, r, u, &near_idx[..m], &near_j[..m], start, out, simd),
         };
         let mut w = start + 1;
         for r in start + 1..out.len() {
@@ -230,9 +245,10 @@ impl<'a> RankineOperator<'a> {
         (r, normal_mean)
     }
 
-    /// `circle_fits` over the near candidates `near_j` (slots `near_idx`), in the widest vector build this
-    /// processor runs ([`Simd::best`]): the batched fits vectorise across their eight points, and every
-    /// build does the same operations in the same order, so the rows are bit-identical.
+    /// `circle_fits` over the near candidates `near_j` (slots `near_idx`), the circle points fitted eight at
+    /// a time in the vector build `simd` (the portable one where this processor cannot run it): the batched
+    /// fits vectorise across their eight points, and every build does the same operations in the same
+    /// order, so the rows are bit-identical.
     #[allow(clippy::too_many_arguments)]
     fn near_fits(
         &self,
@@ -243,13 +259,18 @@ impl<'a> RankineOperator<'a> {
         near_j: &[u32],
         start: usize,
         out: &mut [(u32, f64)],
+        simd: Simd,
     ) -> f64 {
         #[cfg(target_arch = "x86_64")]
-        match Simd::best() {
-            // SAFETY: `Simd::best` reports only builds this processor runs
-            Simd::Avx512 => return unsafe { self.near_fits_avx512(i, r, u, near_idx, near_j, start, out) },
-            Simd::Avx2 => return unsafe { self.near_fits_avx2(i, r, u, near_idx, near_j, start, out) },
-            Simd::Portable => {}
+        match simd {
+            // SAFETY: each build runs only where `available` says this processor has its features
+            Simd::Avx512 if simd.available() => {
+                return unsafe { self.near_fits_avx512(i, r, u, near_idx, near_j, start, out) }
+            }
+            Simd::Avx2 if simd.available() => {
+                return unsafe { self.near_fits_avx2(i, r, u, near_idx, near_j, start, out) }
+            }
+            _ => {}
         }
         self.near_fits_portable(i, r, u, near_idx, near_j, start, out)
     }
@@ -478,6 +499,53 @@ mod tests {
             }
         }
         v
+    }
+
+    /// The rows and velocity terms with the circle points fitted eight at a time, in every vector build this
+    /// processor runs, are those of the one-point fits bit for bit, for every setting (N_θ = 4 has no batch
+    /// of eight, 16 has two), with and without the stabilisation term, on a disordered cloud with edges.
+    #[test]
+    fn batched_rows_are_the_one_point_rows() {
+        let cloud = Cloud::new(30, 1.2, 17);
+        let u: Vec<[f64; 2]> = cloud.pos.iter().map(|p| [(5.0 * p[1]).sin(), p[0] * p[0] - 0.3]).collect();
+        let builds: Vec<Simd> =
+            [Simd::Portable, Simd::Avx2, Simd::Avx512].into_iter().filter(|b| b.available()).collect();
+        let (mut one, mut many) = (Vec::new(), Vec::new());
+        let mut rows = 0;
+        for base in settings(cloud.s) {
+            for stabilisation in [0.0, 2.0] {
+                let opts = RankineOptions { stabilisation, ..base };
+                let op = RankineOperator::new(
+                    &cloud.pos,
+                    &cloud.nbrs,
+                    &cloud.include,
+                    cloud.kernel.support(),
+                    opts,
+                );
+                for i in 0..cloud.pos.len() {
+                    one.clear();
+                    let a = op.circle_row_in(i, Some(&u), &mut one, None);
+                    for &b in &builds {
+                        many.clear();
+                        let c = op.circle_row_in(i, Some(&u), &mut many, Some(b));
+                        assert_eq!(
+                            (a.0.to_bits(), a.1.to_bits()),
+                            (c.0.to_bits(), c.1.to_bits()),
+                            "{b:?} {opts:?} i = {i}"
+                        );
+                        assert_eq!(one.len(), many.len(), "{b:?} {opts:?} i = {i}");
+                        for (x, y) in one.iter().zip(&many) {
+                            assert!(
+                                x.0 == y.0 && x.1.to_bits() == y.1.to_bits(),
+                                "{b:?} {opts:?} i = {i}: {x:?} {y:?}"
+                            );
+                        }
+                    }
+                    rows += 1;
+                }
+            }
+        }
+        assert!(rows > 0 && !builds.is_empty());
     }
 
     #[test]
