@@ -15,7 +15,7 @@ pub const MIN_HADAMARD_RATIO: f64 = 1e-12;
 /// Supported candidates whose weight and basis one fit keeps for its second pass.
 const KEEP_MAX: usize = 64;
 
-/// Most candidates of one [`Mls::for_each_shape_batch`] call.
+/// Most candidates of one [`Mls::shapes_batch`] call.
 pub const BATCH_CANDIDATES_MAX: usize = 128;
 
 /// A supported candidate kept between the two passes of a fit: (index in the candidates, particle, weight,

@@ -27,7 +27,7 @@ pub const MAX_N_THETA: usize = 64;
 const NEAR_MAX: usize = 128;
 const _: () = assert!(NEAR_MAX <= BATCH_CANDIDATES_MAX);
 
-/// Circle points fitted together by one [`Mls::for_each_shape_batch`] call.
+/// Circle points fitted together by one [`Mls::shapes_batch`] call.
 const BATCH: usize = 8;
 
 /// Centre term p^h(x_I) of the circle-mean row.
@@ -38,6 +38,18 @@ pub enum CentreTerm {
     Mls,
     /// Nodal value p_I (debug only; §6.4 explains why it is ~10× less accurate).
     Nodal,
+}
+
+/// A row's near candidates for `RankineOperator::near_fits`: row `i` of radius `r`, the field `u` of the
+/// velocity term, the candidates `j` within r_w + R_I and their slots `idx` in the row at `out[start..]`.
+#[derive(Clone, Copy)]
+struct Near<'a> {
+    i: usize,
+    r: f64,
+    u: Option<&'a [[f64; 2]]>,
+    idx: &'a [u32],
+    j: &'a [u32],
+    start: usize,
 }
 
 /// Settings of the ISPH_R row.
@@ -232,7 +244,10 @@ impl<'a> RankineOperator<'a> {
                 let (near_idx, near_j) = (&near_idx[..m], &near_j[..m]);
                 self.circle_fits(i, r, u, near_j.iter().copied(), None, |k| near_idx[k] as usize, start, out)
             }
-            (_, Some(simd)) => self.near_fits(i, r, u, &near_idx[..m], &near_j[..m], start, out, simd),
+            (_, Some(simd)) => {
+                let n = Near { i, r, u, idx: &near_idx[..m], j: &near_j[..m], start };
+                self.near_fits(n, out, simd)
+            }
         };
         let mut w = start + 1;
         for r in start + 1..out.len() {
@@ -245,87 +260,43 @@ impl<'a> RankineOperator<'a> {
         (r, normal_mean)
     }
 
-    /// `circle_fits` over the near candidates `near_j` (slots `near_idx`), the circle points fitted eight at
-    /// a time in the vector build `simd` (the portable one where this processor cannot run it): the batched
-    /// fits vectorise across their eight points, and every build does the same operations in the same
-    /// order, so the rows are bit-identical.
-    #[allow(clippy::too_many_arguments)]
-    fn near_fits(
-        &self,
-        i: usize,
-        r: f64,
-        u: Option<&[[f64; 2]]>,
-        near_idx: &[u32],
-        near_j: &[u32],
-        start: usize,
-        out: &mut [(u32, f64)],
-        simd: Simd,
-    ) -> f64 {
+    /// `circle_fits` over the near candidates of `n`, the circle points fitted eight at a time in the vector
+    /// build `simd` (the portable one where this processor cannot run it): the batched fits vectorise across
+    /// their eight points, and every build does the same operations in the same order, so the rows are
+    /// bit-identical.
+    fn near_fits(&self, n: Near<'_>, out: &mut [(u32, f64)], simd: Simd) -> f64 {
         #[cfg(target_arch = "x86_64")]
         match simd {
             // SAFETY: each build runs only where `available` says this processor has its features
-            Simd::Avx512 if simd.available() => {
-                return unsafe { self.near_fits_avx512(i, r, u, near_idx, near_j, start, out) }
-            }
-            Simd::Avx2 if simd.available() => {
-                return unsafe { self.near_fits_avx2(i, r, u, near_idx, near_j, start, out) }
-            }
+            Simd::Avx512 if simd.available() => return unsafe { self.near_fits_avx512(n, out) },
+            Simd::Avx2 if simd.available() => return unsafe { self.near_fits_avx2(n, out) },
             _ => {}
         }
-        self.near_fits_portable(i, r, u, near_idx, near_j, start, out)
+        self.near_fits_portable(n, out)
     }
 
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn near_fits_portable(
-        &self,
-        i: usize,
-        r: f64,
-        u: Option<&[[f64; 2]]>,
-        near_idx: &[u32],
-        near_j: &[u32],
-        start: usize,
-        out: &mut [(u32, f64)],
-    ) -> f64 {
-        self.circle_fits(i, r, u, near_j.iter().copied(), Some(near_j), |k| near_idx[k] as usize, start, out)
+    fn near_fits_portable(&self, n: Near<'_>, out: &mut [(u32, f64)]) -> f64 {
+        let slot = |k: usize| n.idx[k] as usize;
+        self.circle_fits(n.i, n.r, n.u, n.j.iter().copied(), Some(n.j), slot, n.start, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn near_fits_avx2(
-        &self,
-        i: usize,
-        r: f64,
-        u: Option<&[[f64; 2]]>,
-        near_idx: &[u32],
-        near_j: &[u32],
-        start: usize,
-        out: &mut [(u32, f64)],
-    ) -> f64 {
-        self.near_fits_portable(i, r, u, near_idx, near_j, start, out)
+    unsafe fn near_fits_avx2(&self, n: Near<'_>, out: &mut [(u32, f64)]) -> f64 {
+        self.near_fits_portable(n, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma,avx512f")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn near_fits_avx512(
-        &self,
-        i: usize,
-        r: f64,
-        u: Option<&[[f64; 2]]>,
-        near_idx: &[u32],
-        near_j: &[u32],
-        start: usize,
-        out: &mut [(u32, f64)],
-    ) -> f64 {
-        self.near_fits_portable(i, r, u, near_idx, near_j, start, out)
+    unsafe fn near_fits_avx512(&self, n: Near<'_>, out: &mut [(u32, f64)]) -> f64 {
+        self.near_fits_portable(n, out)
     }
 
     /// The MLS fits of `circle_row` over `cands` (I first), whose k-th member is candidate `slot(k)` of
     /// the row at `out[start..]`; returns the circle mean of u·e_k (0 without u). `slice`, the same
     /// candidates as a slice if there is one, lets the circle points be fitted eight at a time
-    /// ([`Mls::for_each_shape_batch`]: the same sums in the same order as one point at a time).
+    /// ([`Mls::shapes_batch`]: the same sums in the same order as one point at a time).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn circle_fits<C>(
