@@ -205,6 +205,94 @@ impl Mls {
         }
     }
 
+    /// At one point x, from one pass over the candidates: the stabilisation fit (the quadratic fit with
+    /// `self`'s weight and r_w if it is full, else the linear one if full, else none) into `stab`, and the fit
+    /// of `self` itself (Shepard fallback) into `own`, one value per candidate (0 outside the support;
+    /// `stab` is written only where a stabilisation fit is full). Returns whether one was, and `self`'s
+    /// fit. The values are bit-identical to [`Self::for_each_full_shape`] of the quadratic then the linear
+    /// MLS, and [`Self::for_each_shape`]: the linear moments are the first 3 × 3 block of the quadratic
+    /// ones, summed in the same order.
+    #[allow(clippy::needless_range_loop)]
+    pub fn centre_shapes(
+        &self,
+        x: [f64; 2],
+        pos: &[[f64; 2]],
+        candidates: &[u32],
+        stab: &mut [f64],
+        own: &mut [f64],
+    ) -> (bool, MlsFit) {
+        const Q: usize = 6;
+        let m = candidates.len();
+        assert!(m <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
+        assert!(stab.len() >= m && own.len() >= m);
+        let mut a = [[0.0; Q]; Q];
+        let mut count = 0usize;
+        let mut wsum = 0.0;
+        // weights (0: unsupported) and, where supported, bases; the bases are left uninitialised and read
+        // only where the weight is positive
+        let mut kw = [0.0; BATCH_CANDIDATES_MAX];
+        let mut kb: [MaybeUninit<[f64; Q]>; BATCH_CANDIDATES_MAX] =
+            [const { MaybeUninit::uninit() }; BATCH_CANDIDATES_MAX];
+        for (k, &j) in candidates.iter().enumerate() {
+            if let Some((w, p)) = self.weighted_basis::<Q>(x, pos[j as usize]) {
+                count += 1;
+                wsum += w;
+                for r in 0..Q {
+                    let wp = w * p[r];
+                    for c in r..Q {
+                        a[r][c] += wp * p[c];
+                    }
+                }
+                kw[k] = w;
+                kb[k].write(p);
+            }
+        }
+        let block3: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| a[r][c]));
+        let coef6 = if count > 6 { cholesky_solve_e1(&a) } else { None };
+        let coef3 = if count > 3 { cholesky_solve_e1(&block3) } else { None };
+        let shapes = |coef: &[f64], out: &mut [f64]| {
+            for k in 0..m {
+                out[k] = if kw[k] > 0.0 {
+                    // SAFETY: written above wherever the weight is positive
+                    let b = unsafe { kb[k].assume_init_ref() };
+                    let mut cp = 0.0;
+                    for r in 0..coef.len() {
+                        cp += coef[r] * b[r];
+                    }
+                    kw[k] * cp
+                } else {
+                    0.0
+                };
+            }
+        };
+        let stab_coef: Option<&[f64]> = match (&coef6, &coef3) {
+            (Some(c6), _) => Some(&c6[..]),
+            (None, Some(c3)) => Some(&c3[..]),
+            (None, None) => None,
+        };
+        if let Some(c) = stab_coef {
+            shapes(c, stab);
+        }
+        let own_coef: Option<&[f64]> = match self.basis {
+            MlsBasis::Linear => coef3.as_ref().map(|c| &c[..]),
+            MlsBasis::Quadratic => coef6.as_ref().map(|c| &c[..]),
+        };
+        let fit = if count == 0 {
+            own[..m].iter_mut().for_each(|v| *v = 0.0);
+            MlsFit::Empty
+        } else if let Some(c) = own_coef {
+            shapes(c, own);
+            MlsFit::Full
+        } else {
+            let inv = 1.0 / wsum;
+            for k in 0..m {
+                own[k] = kw[k] * inv;
+            }
+            MlsFit::Shepard
+        };
+        (stab_coef.is_some(), fit)
+    }
+
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn batch_n<const N: usize, const P: usize>(

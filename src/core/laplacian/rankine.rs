@@ -214,28 +214,56 @@ impl<'a> RankineOperator<'a> {
         batched: Option<Simd>,
     ) -> (f64, f64) {
         let start = out.len();
-        out.extend(self.candidates(i).map(|j| (j, 0.0)));
-        let r = self.radius(i);
+        let xi = self.pos[i];
+        // One pass over the candidates: the row's slots, each candidate's squared distance, and their
+        // least positive value, which gives R_I as `radius` does (its d_min runs over the same included
+        // neighbours, I excepted, with the same formula).
+        let mut d2 = [0.0f64; NEAR_MAX];
+        let mut d2min = self.opts.spacing * self.opts.spacing;
+        let mut n_cand = 0;
+        for (idx, j) in self.candidates(i).enumerate() {
+            out.push((j, 0.0));
+            let q = self.pos[j as usize];
+            let e = (q[0] - xi[0]).powi(2) + (q[1] - xi[1]).powi(2);
+            if idx > 0 && e > 0.0 && e < d2min {
+                d2min = e;
+            }
+            if idx < NEAR_MAX {
+                d2[idx] = e;
+            }
+            n_cand += 1;
+        }
+        let r = self.opts.c_r * d2min.sqrt();
+        debug_assert_eq!(r.to_bits(), self.radius(i).to_bits());
         // The MLS fits at the circle points and the centre only see candidates within r_w + R_I of x_I:
         // the others (about a third of a list of radius 2h) are dropped once here instead of at each of
         // the N_θ + 1 fits. A dropped candidate has zero weight at every point, so the fits, and the
         // order of their sums, are those over the whole list.
         let reach2 = (self.opts.mls.rw + r) * (self.opts.mls.rw + r) * (1.0 + 1e-9);
-        let xi = self.pos[i];
         let mut near_idx = [0u32; NEAR_MAX];
         let mut near_j = [0u32; NEAR_MAX];
         let mut m = 0;
-        for (idx, j) in self.candidates(i).enumerate() {
-            let q = self.pos[j as usize];
-            if (q[0] - xi[0]).powi(2) + (q[1] - xi[1]).powi(2) <= reach2 {
-                if m == NEAR_MAX {
-                    // a crowded list: fit over all candidates
-                    m = usize::MAX;
-                    break;
+        if n_cand <= NEAR_MAX {
+            for (idx, &e) in d2[..n_cand].iter().enumerate() {
+                if e <= reach2 {
+                    near_idx[m] = idx as u32;
+                    near_j[m] = out[start + idx].0;
+                    m += 1;
                 }
-                near_idx[m] = idx as u32;
-                near_j[m] = j;
-                m += 1;
+            }
+        } else {
+            for (idx, j) in self.candidates(i).enumerate() {
+                let q = self.pos[j as usize];
+                if (q[0] - xi[0]).powi(2) + (q[1] - xi[1]).powi(2) <= reach2 {
+                    if m == NEAR_MAX {
+                        // a crowded list: fit over all candidates
+                        m = usize::MAX;
+                        break;
+                    }
+                    near_idx[m] = idx as u32;
+                    near_j[m] = j;
+                    m += 1;
+                }
             }
         }
         let normal_mean = match (m, batched) {
@@ -375,6 +403,25 @@ impl<'a> RankineOperator<'a> {
             }
             normal_mean += inv_n * un;
         }
+        if let (Some(c), Some(cs), CentreTerm::Mls) = (self.stabilisation_weight(r), slice, self.opts.centre)
+        {
+            // both fits at x_I from one pass ([`Mls::centre_shapes`]), added in the order of the two below
+            let (mut stab, mut own) = ([0.0; NEAR_MAX], [0.0; NEAR_MAX]);
+            let (stab_full, fit) = self.opts.mls.centre_shapes(xi, self.pos, cs, &mut stab, &mut own);
+            if stab_full {
+                for (k, v) in stab[..cs.len()].iter().enumerate() {
+                    out[start + slot(k)].1 += c * v;
+                }
+                out[start].1 -= c;
+            }
+            for (k, v) in own[..cs.len()].iter().enumerate() {
+                out[start + slot(k)].1 -= v;
+            }
+            if fit == MlsFit::Empty {
+                out[start].1 -= 1.0;
+            }
+            return normal_mean;
+        }
         if let Some(c) = self.stabilisation_weight(r) {
             if self.stabilisation_fit(xi, cands.clone(), |idx, _, phi| out[start + slot(idx)].1 += c * phi) {
                 out[start].1 -= c;
@@ -496,6 +543,7 @@ mod tests {
                 for i in 0..cloud.pos.len() {
                     one.clear();
                     let a = op.circle_row_in(i, Some(&u), &mut one, None);
+                    assert_eq!(a.0.to_bits(), op.radius(i).to_bits(), "R_I of the row's own pass, i = {i}");
                     for &b in &builds {
                         many.clear();
                         let c = op.circle_row_in(i, Some(&u), &mut many, Some(b));
