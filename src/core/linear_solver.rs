@@ -51,7 +51,7 @@ fn row_dot(cols: &[u32], vals: &[f64], x: &[f64]) -> f64 {
 /// Returns the number of pairs left at the front of `row`. In place and allocation-free.
 pub fn canonical_row(row: &mut [(usize, f64)]) -> usize {
     // An insertion sort: a row is a few dozen pairs in a few ascending runs (the neighbour list's cell
-    // order), where it moves few pairs and beat the library sort. The order is total (a tie is two equal
+    // order), where it moves few pairs and beats the library sort. The order is total (a tie is two equal
     // pairs), so any sort gives the same row.
     let before =
         |a: &(usize, f64), b: &(usize, f64)| a.0 < b.0 || (a.0 == b.0 && a.1.total_cmp(&b.1).is_lt());

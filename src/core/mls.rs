@@ -184,19 +184,20 @@ impl Mls {
 
     /// The fits at the `P` points (`xs[p]`, `ys[p]`) over one candidate slice, evaluated together: one pass
     /// over the candidates for all points, so the distances, weights, bases and shape functions of the P
-    /// points vectorise. Writes Φ_k(x_p) into `phi[k][p]` for every candidate k (0 where k is outside the
-    /// point's support) and returns each point's fit. Every value is computed with the operations, in the
-    /// order, of [`Self::for_each_shape`] at that point, so it is bit-identical to it. At most
-    /// [`BATCH_CANDIDATES_MAX`] candidates; `phi` holds at least as many rows.
+    /// points vectorise. Writes Φ_k(x_p) into row k of `phi` for every candidate k (0 where k is outside the
+    /// point's support; the buffer need not be initialised) and returns each point's fit and those rows.
+    /// Every value is computed with the operations, in the order, of [`Self::for_each_shape`] at that point,
+    /// so it is bit-identical to it. At most [`BATCH_CANDIDATES_MAX`] candidates; `phi` holds at least as
+    /// many rows.
     #[inline(always)]
-    pub fn shapes_batch<const P: usize>(
+    pub fn shapes_batch<'a, const P: usize>(
         &self,
         xs: &[f64; P],
         ys: &[f64; P],
         pos: &[[f64; 2]],
         candidates: &[u32],
-        phi: &mut [[f64; P]],
-    ) -> [MlsFit; P] {
+        phi: &'a mut [MaybeUninit<[f64; P]>],
+    ) -> ([MlsFit; P], &'a [[f64; P]]) {
         assert!(candidates.len() <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
         assert!(phi.len() >= candidates.len());
         match self.basis {
@@ -295,14 +296,14 @@ impl Mls {
 
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    fn batch_n<const N: usize, const P: usize>(
+    fn batch_n<'a, const N: usize, const P: usize>(
         &self,
         xs: &[f64; P],
         ys: &[f64; P],
         pos: &[[f64; 2]],
         candidates: &[u32],
-        phi: &mut [[f64; P]],
-    ) -> [MlsFit; P] {
+        phi: &'a mut [MaybeUninit<[f64; P]>],
+    ) -> ([MlsFit; P], &'a [[f64; P]]) {
         let rw = self.rw;
         let cut2 = rw * rw * (1.0 + 1e-9);
         let quartic = self.weight == MlsWeight::Quartic;
@@ -392,9 +393,10 @@ impl Mls {
                 }
                 out[p] = if full[p] { w[p] * cp } else { w[p] * inv[p] };
             }
-            phi[k] = out;
+            phi[k].write(out);
         }
-        fits
+        // SAFETY: the first `m` rows were written just above
+        (fits, unsafe { std::slice::from_raw_parts(phi.as_ptr().cast(), m) })
     }
 
     /// Weight and basis vector of candidate j at `x`, or None outside the support.
@@ -752,8 +754,8 @@ mod tests {
                 let xs: [f64; 8] = std::array::from_fn(|_| c[0] + spread());
                 let ys: [f64; 8] =
                     std::array::from_fn(|_| if round % 4 == 3 { c[1] } else { c[1] + spread() });
-                let mut phi = vec![[f64::NAN; 8]; cands.len()];
-                let fits = m.shapes_batch(&xs, &ys, &pos, &cands, &mut phi);
+                let mut buf = vec![MaybeUninit::new([f64::NAN; 8]); cands.len()];
+                let (fits, phi) = m.shapes_batch(&xs, &ys, &pos, &cands, &mut buf);
                 for p in 0..8 {
                     let mut one = vec![None; cands.len()];
                     let fit = m.for_each_shape([xs[p], ys[p]], &pos, cands.iter().copied(), |idx, _, v| {

@@ -13,6 +13,7 @@
 //! pressure modes at the particle scale, which the circle mean of the smooth MLS field barely sees (the
 //! row's symbol at k s = π is about a tenth of the SPH Laplacian's; `examples/isphr_modes.rs`).
 
+use std::mem::MaybeUninit;
 use std::sync::OnceLock;
 
 use crate::core::mls::{Mls, MlsBasis, MlsFit, BATCH_CANDIDATES_MAX};
@@ -347,15 +348,15 @@ impl<'a> RankineOperator<'a> {
         let mut normal_mean = 0.0;
         let mut k0 = 0;
         if let Some(cs) = slice {
-            let mut phi = [[0.0; BATCH]; NEAR_MAX];
-            let phi = &mut phi[..cs.len()];
+            // the shape functions of one batch, written by `shapes_batch` before they are read
+            let mut phi_buf = [const { MaybeUninit::<[f64; BATCH]>::uninit() }; NEAR_MAX];
             while k0 + BATCH <= n_theta {
                 let dirs = &self.dirs[k0..k0 + BATCH];
                 let ex: [f64; BATCH] = std::array::from_fn(|p| dirs[p][0]);
                 let ey: [f64; BATCH] = std::array::from_fn(|p| dirs[p][1]);
                 let xs: [f64; BATCH] = std::array::from_fn(|p| xi[0] + r * ex[p]);
                 let ys: [f64; BATCH] = std::array::from_fn(|p| xi[1] + r * ey[p]);
-                let fits = self.opts.mls.shapes_batch(&xs, &ys, self.pos, cs, phi);
+                let (fits, phi) = self.opts.mls.shapes_batch(&xs, &ys, self.pos, cs, &mut phi_buf);
                 // The sums of the one-point-at-a-time loop below, in its order for each accumulator: every
                 // slot takes its points in turn (a point without support adds an exact zero), and the owner
                 // I (slot 0) takes 1/N_θ for a point with no candidate in its support, where that point's
