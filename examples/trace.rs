@@ -45,6 +45,7 @@ fn main() {
     let mut prev_vel = sys.particles.vel.clone();
     let mut prev_fs = sys.particles.free_surface.clone();
     let (t0, mut tn, mut ta, mut ts, mut iters) = (std::time::Instant::now(), 0.0, 0.0, 0.0, 0u64);
+    let (mut lu_fb, mut row_fb) = (0u64, 0u64);
     for k in 1..=nsteps {
         sys.step = k;
         prev_vel.copy_from_slice(&sys.particles.vel);
@@ -82,6 +83,12 @@ fn main() {
         if let Ok(x) = &r {
             (tn, ta, ts, iters) =
                 (tn + x.t_neighbours, ta + x.t_assembly, ts + x.t_solve, iters + x.solver_iterations as u64);
+        }
+        if let Ok(x) = &r {
+            (lu_fb, row_fb) = (lu_fb + x.lu_fallbacks as u64, row_fb + x.row_fallback as u64);
+            if x.row_fallback || x.lu_fallbacks > 0 {
+                println!("step {k}: {} LU fallback(s), fallback rows {}", x.lu_fallbacks, x.row_fallback);
+            }
         }
         if k % every == 0 || r.is_err() || amax > accel_g {
             let s = r.as_ref().map(|x| (x.solver_iterations, x.residual)).map_err(|e| e.to_string());
@@ -160,7 +167,8 @@ fn main() {
         }
     }
     println!(
-        "wall {:.3} s: neighbours {tn:.3}, assembly {ta:.3}, solve {ts:.3}; {iters} solver iterations",
+        "wall {:.3} s: neighbours {tn:.3}, assembly {ta:.3}, solve {ts:.3}; {iters} solver iterations; \
+         {lu_fb} LU fallbacks, {row_fb} steps with the fallback rows",
         t0.elapsed().as_secs_f64()
     );
 }

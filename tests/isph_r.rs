@@ -281,3 +281,109 @@ fn weak_row_ratio_swaps_in_the_isph_row() {
     // the comparison can tell the two rows apart
     assert!(!same(&plain, &isph));
 }
+
+/// Inner rows that make a singular system (every inner row empty), with ISPH's rows as the fallback: the
+/// mechanism behind ISPH_R's `fallback_isph_rows`.
+struct EmptyRowsIsphFallback(isphr::core::laplacian::CorrectedOptions);
+
+impl isphr::methods::projection::InnerRows for EmptyRowsIsphFallback {
+    fn row(&self, _: &isphr::methods::projection::PpeContext, _: usize, _: &mut Vec<(u32, f64)>) -> f64 {
+        0.0
+    }
+    fn has_fallback(&self) -> bool {
+        true
+    }
+    fn fallback_row(
+        &self,
+        ctx: &isphr::methods::projection::PpeContext,
+        i: usize,
+        out: &mut Vec<(u32, f64)>,
+    ) -> f64 {
+        use isphr::methods::projection::SphRows;
+        SphRows { laplacian: isphr::core::laplacian::Laplacian::Isph, options: self.0 }.row(ctx, i, out)
+    }
+}
+
+#[test]
+fn a_system_that_does_not_solve_is_rebuilt_with_the_fallback_rows() {
+    use isphr::core::linear_solver::CsrMatrix;
+    use isphr::methods::projection::{Projection, ProjectionParams};
+    type System = (CsrMatrix, Vec<f64>, Vec<f64>, Vec<u32>);
+    let same_system = |s: &System, t: &System| {
+        s.3 == t.3
+            && s.0.row_offsets() == t.0.row_offsets()
+            && s.0.col_indices() == t.0.col_indices()
+            && s.0.values() == t.0.values()
+            && s.1 == t.1
+    };
+    let case = still_tank(800, 1.8);
+    let setup = case.setup().unwrap();
+    let dt = 0.008 * setup.physics.t_ref();
+    let base = "alpha: 0.0, wall_surface: none";
+    let params: ProjectionParams = serde_yaml::from_str(&format!("{{{base}}}")).unwrap();
+    let isph = {
+        let mut sys = setup.system(1);
+        let mut m = Projection::isph(params);
+        m.prepare(&mut sys).unwrap();
+        m.predict_and_solve(&mut sys, dt).unwrap();
+        let (a, b, x, u) = m.last_system();
+        (a.clone(), b.to_vec(), x.to_vec(), u.to_vec())
+    };
+
+    // (1) the mechanism: a singular system of empty rows (ILU(0) and the LU fallback both fail) is rebuilt
+    // with the fallback rows, and the step goes on with exactly ISPH's system and solution
+    let mut sys = setup.system(1);
+    let rows = EmptyRowsIsphFallback(params.corrected_options());
+    let mut m = Projection::with_rows("empty", params, Box::new(rows));
+    m.prepare(&mut sys).unwrap();
+    let info = m.predict_and_solve(&mut sys, dt).expect("the fallback rows solve");
+    let (a, b, x, u) = m.last_system();
+    let rebuilt = (a.clone(), b.to_vec(), x.to_vec(), u.to_vec());
+    eprintln!(
+        "empty rows: row fallback {}, {} LU fallback(s), {} iterations; system is ISPH's: {}; largest |x − x_ISPH| \
+         {:.3e}",
+        info.row_fallback,
+        info.lu_fallbacks,
+        info.solver_iterations,
+        same_system(&rebuilt, &isph),
+        rebuilt.2.iter().zip(&isph.2).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max)
+    );
+    assert!(info.row_fallback && info.lu_fallbacks == 1 && m.row_fallbacks() == 1);
+    assert!(same_system(&rebuilt, &isph));
+    assert_eq!(rebuilt.2, isph.2, "the same system from the same start: the same solution");
+
+    // (2) ISPH_R's key: an unreachable tolerance makes every solve fail, so the step reports both failures,
+    // and the system left behind is the one rebuilt with ISPH's rows, entry for entry
+    let unreachable = ", rtol: 1.0e-300, max_iters: 3";
+    let mut sys = setup.system(1);
+    let p: IsphRParams =
+        serde_yaml::from_str(&format!("{{{base}{unreachable}, fallback_isph_rows: true}}")).unwrap();
+    let mut r = IsphR::new(p);
+    r.prepare(&mut sys).unwrap();
+    let proj = r.projection_mut().expect("prepared");
+    let err = proj.predict_and_solve(&mut sys, dt).expect_err("no solve meets 1e-300").to_string();
+    let (a, b, x, u) = proj.last_system();
+    let left = (a.clone(), b.to_vec(), x.to_vec(), u.to_vec());
+    eprintln!("ISPH_R with an unreachable tolerance: {err}");
+    assert!(err.contains("LU fallback") && err.contains("with the fallback rows"), "{err}");
+    assert!(same_system(&left, &isph), "the system rebuilt with ISPH's rows is ISPH's");
+    // without the key the step fails on ISPH_R's own system, which is not ISPH's
+    let mut sys = setup.system(1);
+    let p: IsphRParams = serde_yaml::from_str(&format!("{{{base}{unreachable}}}")).unwrap();
+    let mut r = IsphR::new(p);
+    r.prepare(&mut sys).unwrap();
+    let proj = r.projection_mut().expect("prepared");
+    let err = proj.predict_and_solve(&mut sys, dt).expect_err("no solve meets 1e-300").to_string();
+    assert!(!err.contains("with the fallback rows"), "{err}");
+    let (a, b, x, u) = proj.last_system();
+    assert!(!same_system(&(a.clone(), b.to_vec(), x.to_vec(), u.to_vec()), &isph));
+
+    // the combination whose α solve would read the right-hand side in the wrong scaling is refused
+    let yaml = "{fallback_isph_rows: true, alpha: 0.1, density_correction: position}";
+    let err = serde_yaml::from_str::<IsphRParams>(yaml).expect_err(yaml).to_string();
+    assert!(err.contains("fallback_isph_rows: not with alpha > 0"), "{err}");
+    serde_yaml::from_str::<IsphRParams>(
+        "{fallback_isph_rows: true, alpha: 0.1, density_correction: velocity}",
+    )
+    .unwrap();
+}

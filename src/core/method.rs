@@ -17,6 +17,11 @@ pub struct StepInfo {
     pub t_assembly: f64,
     /// Seconds spent in the linear solve.
     pub t_solve: f64,
+    /// Sparse LU solves taken after the iterative solver failed (`fallback_lu`).
+    pub lu_fallbacks: u32,
+    /// Whether the step's pressure system was rebuilt with the fallback rows after its own rows failed to
+    /// solve (ISPH_R's `fallback_isph_rows`).
+    pub row_fallback: bool,
 }
 
 /// A time-stepping scheme.

@@ -41,6 +41,10 @@ pub struct PhaseTotals {
     pub solver_iterations: u64,
     /// Largest relative residual of any solve.
     pub max_residual: f64,
+    /// Sparse LU solves taken after an iterative failure.
+    pub lu_fallbacks: u64,
+    /// Steps whose pressure system was rebuilt with the fallback rows.
+    pub row_fallback_steps: u64,
 }
 
 impl PhaseTotals {
@@ -50,6 +54,8 @@ impl PhaseTotals {
         self.solve += s.t_solve;
         self.solver_iterations += s.solver_iterations as u64;
         self.max_residual = self.max_residual.max(s.residual);
+        self.lu_fallbacks += s.lu_fallbacks as u64;
+        self.row_fallback_steps += s.row_fallback as u64;
     }
 }
 

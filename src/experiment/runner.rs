@@ -78,6 +78,8 @@ fn blank_record(job: &Job, threads: usize) -> JobRecord {
         t_rest: 0.0,
         solver_iterations: 0,
         max_residual: 0.0,
+        lu_fallbacks: 0,
+        row_fallback_steps: 0,
         metrics: Default::default(),
         outputs: Some(job.outputs.clone()),
         finished: String::new(),
@@ -187,6 +189,8 @@ fn execute_inner(
     record.t_rest = t.rest;
     record.solver_iterations = t.solver_iterations;
     record.max_residual = t.max_residual;
+    record.lu_fallbacks = t.lu_fallbacks;
+    record.row_fallback_steps = t.row_fallback_steps;
     record.mipps =
         if t.wall > 0.0 { record.fluid_particles as f64 * out.steps as f64 / t.wall / 1e6 } else { 0.0 };
     let mut series = out.series;

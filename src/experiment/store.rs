@@ -80,6 +80,13 @@ pub struct JobRecord {
     pub solver_iterations: u64,
     /// Largest relative residual.
     pub max_residual: f64,
+    /// Sparse LU solves taken after an iterative failure (absent in records before 2026-12-21).
+    #[serde(default)]
+    pub lu_fallbacks: u64,
+    /// Steps whose pressure system was rebuilt with ISPH's rows (`fallback_isph_rows`; absent before
+    /// 2026-12-21).
+    #[serde(default)]
+    pub row_fallback_steps: u64,
     /// Error metrics against references (null where undefined).
     pub metrics: BTreeMap<String, Option<f64>>,
     /// What was recorded (absent in records of builds before 2026-12-14).
@@ -444,6 +451,8 @@ pub fn summary_frame(records: &[JobRecord]) -> Result<DataFrame> {
     col!("t_rest", |r: &JobRecord| r.t_rest);
     col!("solver_iterations", |r: &JobRecord| r.solver_iterations as i64);
     col!("max_residual", |r: &JobRecord| r.max_residual);
+    col!("lu_fallbacks", |r: &JobRecord| r.lu_fallbacks as i64);
+    col!("row_fallback_steps", |r: &JobRecord| r.row_fallback_steps as i64);
     let mut metric_names: Vec<&String> = records.iter().flat_map(|r| r.metrics.keys()).collect();
     metric_names.sort();
     metric_names.dedup();

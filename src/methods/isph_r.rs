@@ -84,6 +84,11 @@ pub struct RankineParams {
     /// right-hand side; 0 (default) keeps every Rankine row [C, not in the paper; docs/experiments.md, "A
     /// Rankine row that does not hold its own pressure"].
     pub weak_row_ratio: f64,
+    /// When the step's pressure system does not solve (the iterative solver and the LU fallback both
+    /// fail), rebuild it once with ISPH's SPH Laplacian rows (20a) and their right-hand sides for every inner
+    /// fluid particle, the wall rows and unknowns unchanged, and solve that; false (default): the job fails
+    /// [C, not in the paper; the steps it happens in are counted as `row_fallback_steps`].
+    pub fallback_isph_rows: bool,
 }
 
 impl Default for RankineParams {
@@ -97,12 +102,13 @@ impl Default for RankineParams {
             centre_term: CentreTermParam::Mls,
             stabilisation: 0.0,
             weak_row_ratio: 0.0,
+            fallback_isph_rows: false,
         }
     }
 }
 
 /// The keys of [`RankineParams`], in serialisation order.
-const RANKINE_KEYS: [&str; 8] = [
+const RANKINE_KEYS: [&str; 9] = [
     "ri_factor",
     "n_theta",
     "mls_basis",
@@ -111,6 +117,7 @@ const RANKINE_KEYS: [&str; 8] = [
     "centre_term",
     "stabilisation",
     "weak_row_ratio",
+    "fallback_isph_rows",
 ];
 
 impl RankineParams {
@@ -271,6 +278,7 @@ impl<'de, A: MapAccess<'de>> MapAccess<'de> for ProjectionKeys<'_, A> {
                 "weak_row_ratio" => {
                     r.weak_row_ratio = self.map.next_value_seed(Checked(non_negative_finite, PhantomData))?
                 }
+                "fallback_isph_rows" => r.fallback_isph_rows = self.map.next_value()?,
                 _ if all_keys().contains(&key.as_str()) => {
                     return seed.deserialize(key.into_deserializer()).map(Some);
                 }
@@ -305,15 +313,21 @@ impl<'de> Deserialize<'de> for IsphRParams {
                          grows small velocities by 1.2 % per step instead of 0.04 % (dam break start, M = 800)",
                     ));
                 }
-                if rankine.weak_row_ratio > 0.0
-                    && projection.alpha > 0.0
-                    && projection.density_correction == DensityCorrection::Position
-                {
+                let split =
+                    projection.alpha > 0.0 && projection.density_correction == DensityCorrection::Position;
+                if split && rankine.weak_row_ratio > 0.0 {
                     // the second solve takes the α part of each row's right-hand side from `density_rhs`,
                     // which does not know which rows were swapped for ISPH's (a different scaling)
                     return Err(de::Error::custom(
                         "weak_row_ratio: not with alpha > 0 and density_correction: position (the α part of a \
                          swapped row's right-hand side would be taken in the Rankine row's scaling); use \
+                         density_correction: velocity or alpha: 0",
+                    ));
+                }
+                if split && rankine.fallback_isph_rows {
+                    return Err(de::Error::custom(
+                        "fallback_isph_rows: not with alpha > 0 and density_correction: position (the α part \
+                         of the right-hand side would be taken in the Rankine row's scaling); use \
                          density_correction: velocity or alpha: 0",
                     ));
                 }
@@ -331,6 +345,9 @@ pub struct IsphRRows {
     pub opts: RankineOptions,
     /// `weak_row_ratio` and the SPH Laplacian options of the row that replaces a weak one; None: off.
     pub weak_row: Option<(f64, CorrectedOptions)>,
+    /// `fallback_isph_rows`: the SPH Laplacian options of ISPH's rows, which a system that does not solve
+    /// is rebuilt with; None: off.
+    pub fallback: Option<CorrectedOptions>,
 }
 
 impl IsphRRows {
@@ -360,6 +377,15 @@ impl InnerRows for IsphRRows {
         // the Laplacian, whose integral is the circle mean minus the centre value.
         ctx.beta_u * ctx.rho0 / ctx.dt * (0.5 * r * un)
             + ctx.alpha[i] * (ctx.rho_ref[i] - ctx.rho_star[i]) * (0.25 * r * r) / (ctx.dt * ctx.dt)
+    }
+
+    fn has_fallback(&self) -> bool {
+        self.fallback.is_some()
+    }
+
+    fn fallback_row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
+        let options = self.fallback.expect("fallback rows are asked for only where there are some");
+        SphRows { laplacian: Laplacian::Isph, options }.row(ctx, i, out)
     }
 
     fn density_rhs(&self, ctx: &PpeContext, i: usize) -> f64 {
@@ -409,6 +435,11 @@ impl Method for IsphR {
         let rows = IsphRRows {
             opts: self.params.rankine.options(sys.s),
             weak_row: (weak > 0.0).then(|| (weak, self.params.projection.corrected_options())),
+            fallback: self
+                .params
+                .rankine
+                .fallback_isph_rows
+                .then(|| self.params.projection.corrected_options()),
         };
         let mut p = Projection::with_rows("isph_r", self.params.projection, Box::new(rows));
         p.prepare(sys)?;
@@ -560,7 +591,7 @@ mod tests {
         let ctx = inputs.ctx(&cloud);
         let mut row = Vec::new();
         for rp in settings() {
-            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None };
+            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None, fallback: None };
             let op = rows.operator(&ctx);
             let (mut worst_sum, mut worst_b) = (0.0f64, 0.0f64);
             for i in 0..n {
@@ -598,7 +629,7 @@ mod tests {
         let u0 = [0.2, -0.6];
         let mut row = Vec::new();
         for rp in settings() {
-            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None };
+            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None, fallback: None };
             let mut worst = 0.0f64;
             for i in cloud.interior() {
                 let mut inputs = Inputs::new(n, 0.0);
@@ -647,7 +678,7 @@ mod tests {
         density_form.rho_star.iter_mut().for_each(|r| *r = RHO0 - c * DT * DT / alpha);
         let mut row = Vec::new();
         for rp in settings().into_iter().filter(|r| r.mls_basis == MlsBasisParam::Quadratic) {
-            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None };
+            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None, fallback: None };
             for (name, inputs) in [("divergence", &div_form), ("density", &density_form)] {
                 let ctx = inputs.ctx(&cloud);
                 let mut worst = 0.0f64;

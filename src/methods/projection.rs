@@ -435,7 +435,8 @@ impl ProjectionParams {
         }
     }
 
-    pub(crate) fn corrected_options(&self) -> CorrectedOptions {
+    /// The SPH Laplacian options these parameters give (normaliser, CISPH1 gradient).
+    pub fn corrected_options(&self) -> CorrectedOptions {
         CorrectedOptions {
             normaliser: match self.normaliser {
                 NormaliserParam::Tau => Normaliser::Tau,
@@ -497,6 +498,18 @@ pub trait InnerRows: Send + Sync {
     /// (19) in this row's scaling), for `density_correction: position`.
     fn density_rhs(&self, ctx: &PpeContext, i: usize) -> f64 {
         ctx.alpha[i] * (ctx.rho_ref[i] - ctx.rho_star[i]) / (ctx.dt * ctx.dt)
+    }
+
+    /// Whether the method has fallback rows: a second set of inner rows that the step's pressure system is
+    /// rebuilt with when the system of `row`s does not solve (ISPH_R's `fallback_isph_rows`).
+    fn has_fallback(&self) -> bool {
+        false
+    }
+
+    /// The fallback row of inner particle `i`, as `row` pushes and returns it. Called only where
+    /// `has_fallback` is true.
+    fn fallback_row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
+        self.row(ctx, i, out)
     }
 }
 
@@ -593,6 +606,8 @@ pub struct Projection {
     collide: Vec<[f64; 2]>,
     stats: PressureSolveStats,
     fallbacks: u64,
+    /// steps whose system was rebuilt with the fallback rows
+    row_fallbacks: u64,
 }
 
 impl Projection {
@@ -640,6 +655,7 @@ impl Projection {
             collide: Vec::new(),
             stats: PressureSolveStats::default(),
             fallbacks: 0,
+            row_fallbacks: 0,
         }
     }
 
@@ -674,6 +690,11 @@ impl Projection {
     /// Iterative solves that failed and were redone by sparse LU.
     pub fn lu_fallbacks(&self) -> u64 {
         self.fallbacks
+    }
+
+    /// Steps whose pressure system was rebuilt with the fallback rows (ISPH_R's `fallback_isph_rows`).
+    pub fn row_fallbacks(&self) -> u64 {
+        self.row_fallbacks
     }
 
     /// Statistics of the last pressure solve.
@@ -1070,7 +1091,7 @@ impl Projection {
         let (u_star, vel_n) = (&self.u_star, &self.vel_n);
         let dummies_read = self.params.dummy_rows == DummyRows::Extrapolated;
         let nearest_wall = &self.nearest_wall;
-        let fill = |c: usize, chunk: &mut RowChunk| -> Result<(), usize> {
+        let fill = |c: usize, chunk: &mut RowChunk, fallback: bool| -> Result<(), usize> {
             chunk.entries.clear();
             chunk.lengths.clear();
             chunk.rhs.clear();
@@ -1080,6 +1101,7 @@ impl Projection {
                 let i = i as usize;
                 chunk.scratch.clear();
                 let rhs = match p.kind[i] {
+                    Kind::Fluid if fallback => rows.fallback_row(&ctx, i, &mut chunk.scratch),
                     Kind::Fluid => rows.row(&ctx, i, &mut chunk.scratch),
                     _ => wall_neumann_row(
                         &ma,
@@ -1118,24 +1140,30 @@ impl Projection {
             }
             Ok(())
         };
-        let filled: Result<(), usize> = if sys.threads > 1 {
-            self.chunks[..n_chunks].par_iter_mut().enumerate().try_for_each(|(c, ch)| fill(c, ch))
-        } else {
-            self.chunks[..n_chunks].iter_mut().enumerate().try_for_each(|(c, ch)| fill(c, ch))
+        // the rows in chunks, in parallel, then copied into the matrix in order
+        let threads = sys.threads;
+        let assemble =
+            |fallback: bool, chunks: &mut [RowChunk], matrix: &mut CsrMatrix, rhs: &mut Vec<f64>| {
+                let filled: Result<(), usize> = if threads > 1 {
+                    chunks.par_iter_mut().enumerate().try_for_each(|(c, ch)| fill(c, ch, fallback))
+                } else {
+                    chunks.iter_mut().enumerate().try_for_each(|(c, ch)| fill(c, ch, fallback))
+                };
+                filled?;
+                matrix.clear(nu_k);
+                rhs.clear();
+                for ch in chunks.iter() {
+                    matrix.extend_canonical_rows(&ch.entries, &ch.lengths);
+                    rhs.extend_from_slice(&ch.rhs);
+                }
+                Ok(())
+            };
+        let degenerate = |i: usize| StepError::Solver {
+            reason: format!("degenerate wall stencil at particle {i}"),
+            step: sys.step,
+            t_tilde: sys.t_tilde(),
         };
-        if let Err(i) = filled {
-            return Err(StepError::Solver {
-                reason: format!("degenerate wall stencil at particle {i}"),
-                step: sys.step,
-                t_tilde: sys.t_tilde(),
-            });
-        }
-        self.matrix.clear(nu_k);
-        self.rhs.clear();
-        for ch in &self.chunks[..n_chunks] {
-            self.matrix.extend_canonical_rows(&ch.entries, &ch.lengths);
-            self.rhs.extend_from_slice(&ch.rhs);
-        }
+        assemble(false, &mut self.chunks[..n_chunks], &mut self.matrix, &mut self.rhs).map_err(degenerate)?;
         let split = self.params.density_correction == DensityCorrection::Position && alpha != 0.0;
         if split {
             self.rhs_alpha.clear();
@@ -1163,7 +1191,7 @@ impl Projection {
         let reuse = track
             && self.prec_age < self.params.preconditioner_reuse_steps - 1
             && self.prec_unknowns == self.unknowns;
-        let sp = SolverParams {
+        let mut sp = SolverParams {
             kind,
             rtol: self.params.rtol,
             max_iters: self.params.max_iters,
@@ -1172,44 +1200,70 @@ impl Projection {
             ilu_blocks: self.params.ilu_blocks,
         };
         self.solver.set_parallel(sys.threads > 1);
+        let lu_before = self.fallbacks;
+        // `fallback_isph_rows`: a system that does not solve is rebuilt once with the fallback rows
+        let (mut row_fallback, mut own_rows_failure, mut t_rebuild) = (false, None::<String>, 0.0);
         let solved = if nu_k > 0 {
-            let first = self.solver.solve(&self.matrix, &self.rhs, &mut self.x, &sp);
-            match (&first, reuse) {
-                _ if !track => {}
-                (Ok(info), false) => {
-                    self.prec_unknowns.clear();
-                    self.prec_unknowns.extend_from_slice(&self.unknowns);
-                    self.prec_age = 0;
-                    self.prec_iterations = info.iterations;
+            loop {
+                let first = self.solver.solve(&self.matrix, &self.rhs, &mut self.x, &sp);
+                match (&first, sp.reuse_preconditioner) {
+                    _ if !track => {}
+                    (Ok(info), false) => {
+                        self.prec_unknowns.clear();
+                        self.prec_unknowns.extend_from_slice(&self.unknowns);
+                        self.prec_age = 0;
+                        self.prec_iterations = info.iterations;
+                    }
+                    (Ok(info), true) => {
+                        self.prec_age += 1;
+                        if info.iterations > 2 * self.prec_iterations.max(1) {
+                            self.prec_age = u32::MAX; // rebuild next step
+                        }
+                    }
+                    (Err(_), _) => self.prec_age = u32::MAX,
                 }
-                (Ok(info), true) => {
-                    self.prec_age += 1;
-                    if info.iterations > 2 * self.prec_iterations.max(1) {
-                        self.prec_age = u32::MAX; // rebuild next step
+                let result = match first {
+                    Err(e) if self.params.fallback_lu && sp.kind != SolverKind::SparseLu => {
+                        // an iterative failure (stagnation, ILU(0) zero pivot) gets one sparse LU solve
+                        self.x.iter_mut().zip(&self.unknowns).for_each(|(x, &i)| *x = p.p[i as usize]);
+                        let lu = SolverParams { kind: SolverKind::SparseLu, ..sp };
+                        self.fallbacks += 1;
+                        self.solver
+                            .solve(&self.matrix, &self.rhs, &mut self.x, &lu)
+                            .map_err(|e2| format!("{e}; LU fallback: {e2}"))
+                    }
+                    other => other.map_err(|e| e.to_string()),
+                };
+                match result {
+                    Err(reason) if !row_fallback && rows.has_fallback() => {
+                        debug_assert!(!split, "fallback rows with the α split are refused when parsed");
+                        row_fallback = true;
+                        own_rows_failure = Some(reason);
+                        let t = Instant::now();
+                        assemble(true, &mut self.chunks[..n_chunks], &mut self.matrix, &mut self.rhs)
+                            .map_err(degenerate)?;
+                        t_rebuild = t.elapsed().as_secs_f64();
+                        self.x.clear();
+                        self.x.extend(self.unknowns.iter().map(|&i| p.p[i as usize]));
+                        // a new matrix: no preconditioner carries over
+                        sp.reuse_preconditioner = false;
+                        self.prec_age = u32::MAX;
+                    }
+                    result => {
+                        break Some(result.map_err(|reason| StepError::Solver {
+                            reason: match &own_rows_failure {
+                                Some(own) => format!("{own}; with the fallback rows: {reason}"),
+                                None => reason,
+                            } + &format!(
+                                "; {}",
+                                describe_least_anchored(&self.matrix, &self.unknowns, &p.pos)
+                            ),
+                            step: sys.step,
+                            t_tilde: sys.t_tilde(),
+                        })?)
                     }
                 }
-                (Err(_), _) => self.prec_age = u32::MAX,
             }
-            let result = match first {
-                Err(e) if self.params.fallback_lu && sp.kind != SolverKind::SparseLu => {
-                    // an iterative failure (stagnation, ILU(0) zero pivot) gets one sparse LU solve
-                    self.x.iter_mut().zip(&self.unknowns).for_each(|(x, &i)| *x = p.p[i as usize]);
-                    let lu = SolverParams { kind: SolverKind::SparseLu, ..sp };
-                    self.fallbacks += 1;
-                    self.solver
-                        .solve(&self.matrix, &self.rhs, &mut self.x, &lu)
-                        .map_err(|e2| format!("{e}; LU fallback: {e2}"))
-                }
-                other => other.map_err(|e| e.to_string()),
-            };
-            Some(result.map_err(|reason| StepError::Solver {
-                reason: format!(
-                    "{reason}; {}",
-                    describe_least_anchored(&self.matrix, &self.unknowns, &p.pos)
-                ),
-                step: sys.step,
-                t_tilde: sys.t_tilde(),
-            })?)
         } else {
             None
         };
@@ -1235,7 +1289,12 @@ impl Projection {
                 t_tilde: sys.t_tilde(),
             })?);
         }
-        info.t_solve = t3.elapsed().as_secs_f64();
+        // a rebuild with the fallback rows is assembly
+        info.t_solve = t3.elapsed().as_secs_f64() - t_rebuild;
+        info.t_assembly += t_rebuild;
+        info.lu_fallbacks = (self.fallbacks - lu_before) as u32;
+        info.row_fallback = row_fallback;
+        self.row_fallbacks += row_fallback as u64;
         if let Some(s) = solved {
             info.solver_iterations = s.iterations;
             info.residual = s.rel_residual;
