@@ -1247,7 +1247,6 @@ impl Projection {
                         self.x.extend(self.unknowns.iter().map(|&i| p.p[i as usize]));
                         // a new matrix: no preconditioner carries over
                         sp.reuse_preconditioner = false;
-                        self.prec_age = u32::MAX;
                     }
                     result => {
                         break Some(result.map_err(|reason| StepError::Solver {
@@ -1294,6 +1293,10 @@ impl Projection {
         info.t_assembly += t_rebuild;
         info.lu_fallbacks = (self.fallbacks - lu_before) as u32;
         info.row_fallback = row_fallback;
+        if row_fallback {
+            // the kept preconditioner, if any, is the fallback system's: the next step builds its own
+            self.prec_age = u32::MAX;
+        }
         self.row_fallbacks += row_fallback as u64;
         if let Some(s) = solved {
             info.solver_iterations = s.iterations;
