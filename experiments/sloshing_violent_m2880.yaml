@@ -4,7 +4,8 @@
 # 1.0 s for CISPH2 and ISPH_R (`collision_distance`; without it CISPH2 stops at 9.24 periods and ISPH_R at
 # 1.1), and for ISPH_R `fallback_isph_rows` (a step whose pressure system does not solve is solved with
 # ISPH's rows; the summary's `row_fallback_steps` counts them; "ISPH's rows where ISPH_R's do not solve").
-# ISPH runs the 10 periods without either. Cost: about 2000 CPU s in all, one thread per job.
+# ISPH runs the 10 periods without either. Cost: about 4100 CPU s in all, one thread per job (session 16,
+# two jobs at a time on two cores: WCSPH 828, ISPH 1219, CISPH2 1143, ISPH_R 957).
 name: sloshing_violent_m2880
 description: violent sway sloshing at M = 2880, 10 periods, WCSPH / ISPH / CISPH2 / ISPH_R, one complete set for Figs. 21–23
 case:
