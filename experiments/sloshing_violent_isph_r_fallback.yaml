@@ -5,7 +5,7 @@
 # with ISPH's rows (20a) for the inner fluid particles. The summary's `row_fallback_steps` counts those
 # steps. With the model alone, ISPH_R's runs at these M end on a pressure solve between t~ = 25 and 53.
 # Cost, one thread per job: 957 CPU s at M = 2880 (10 periods, 169 fallback steps) and, via `trace` on
-# shared cores, 3575 s at 4500 (10 periods, 95); 6480 and 8820 have not been run.
+# shared cores, 3575 s of wall time at 4500 (10 periods, 95); 6480 and 8820 have not been run.
 name: sloshing_violent_isph_r_fallback
 description: violent sway sloshing, 10 periods, ISPH_R with the collision model at 1.0 s and ISPH's rows where its own do not solve × M = 2880…8820
 case:
