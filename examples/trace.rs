@@ -83,8 +83,6 @@ fn main() {
         if let Ok(x) = &r {
             (tn, ta, ts, iters) =
                 (tn + x.t_neighbours, ta + x.t_assembly, ts + x.t_solve, iters + x.solver_iterations as u64);
-        }
-        if let Ok(x) = &r {
             (lu_fb, row_fb) = (lu_fb + x.lu_fallbacks as u64, row_fb + x.row_fallback as u64);
             if x.row_fallback || x.lu_fallbacks > 0 {
                 println!("step {k}: {} LU fallback(s), fallback rows {}", x.lu_fallbacks, x.row_fallback);

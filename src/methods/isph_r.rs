@@ -315,21 +315,18 @@ impl<'de> Deserialize<'de> for IsphRParams {
                 }
                 let split =
                     projection.alpha > 0.0 && projection.density_correction == DensityCorrection::Position;
-                if split && rankine.weak_row_ratio > 0.0 {
-                    // the second solve takes the α part of each row's right-hand side from `density_rhs`,
-                    // which does not know which rows were swapped for ISPH's (a different scaling)
-                    return Err(de::Error::custom(
-                        "weak_row_ratio: not with alpha > 0 and density_correction: position (the α part of a \
-                         swapped row's right-hand side would be taken in the Rankine row's scaling); use \
-                         density_correction: velocity or alpha: 0",
-                    ));
-                }
-                if split && rankine.fallback_isph_rows {
-                    return Err(de::Error::custom(
-                        "fallback_isph_rows: not with alpha > 0 and density_correction: position (the α part \
-                         of the right-hand side would be taken in the Rankine row's scaling); use \
-                         density_correction: velocity or alpha: 0",
-                    ));
+                // the second solve takes the α part of each row's right-hand side from `density_rhs`, which
+                // does not know which rows were swapped for ISPH's (a different scaling)
+                let swaps = [
+                    ("weak_row_ratio", rankine.weak_row_ratio > 0.0),
+                    ("fallback_isph_rows", rankine.fallback_isph_rows),
+                ];
+                if let Some((key, _)) = swaps.iter().find(|(_, on)| split && *on) {
+                    return Err(de::Error::custom(format!(
+                        "{key}: not with alpha > 0 and density_correction: position (the α part of a swapped \
+                         row's right-hand side would be taken in the Rankine row's scaling); use \
+                         density_correction: velocity or alpha: 0"
+                    )));
                 }
                 Ok(IsphRParams { projection, rankine })
             }
@@ -343,14 +340,21 @@ impl<'de> Deserialize<'de> for IsphRParams {
 pub struct IsphRRows {
     /// Operator settings (r_w and the cap of R_I in metres).
     pub opts: RankineOptions,
-    /// `weak_row_ratio` and the SPH Laplacian options of the row that replaces a weak one; None: off.
-    pub weak_row: Option<(f64, CorrectedOptions)>,
-    /// `fallback_isph_rows`: the SPH Laplacian options of ISPH's rows, which a system that does not solve
-    /// is rebuilt with; None: off.
-    pub fallback: Option<CorrectedOptions>,
+    /// `weak_row_ratio`: a weak row gives way to ISPH's row; None: off.
+    pub weak_row_ratio: Option<f64>,
+    /// `fallback_isph_rows`: a system that does not solve is rebuilt with ISPH's rows.
+    pub fallback: bool,
+    /// The SPH Laplacian options of ISPH's row, which both of the above put in a Rankine row's place.
+    pub isph_options: CorrectedOptions,
 }
 
 impl IsphRRows {
+    /// ISPH's row (20a) and right-hand side at inner particle `i`, which a weak row
+    /// (`weak_row_ratio`) or a system that does not solve (`fallback_isph_rows`) is given instead.
+    fn isph_row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
+        SphRows { laplacian: Laplacian::Isph, options: self.isph_options }.row(ctx, i, out)
+    }
+
     /// The circle-mean operator over the particles the context includes (fluid and wall; dummies too under
     /// `dummy_rows: extrapolated`) and lists.
     pub fn operator<'a>(&self, ctx: &PpeContext<'a>) -> RankineOperator<'a> {
@@ -363,13 +367,13 @@ impl InnerRows for IsphRRows {
         let op = self.operator(ctx);
         let start = out.len();
         let (r, un) = op.rankine_row_and_normal_mean(i, ctx.u_star, out);
-        if let Some((ratio, options)) = self.weak_row {
+        if let Some(ratio) = self.weak_row_ratio {
             // the candidates, and so the row, start with i itself
             let diag = out[start].1;
             let off: f64 = out[start + 1..].iter().map(|e| e.1.abs()).sum();
             if !(diag < 0.0 && off <= ratio * -diag) {
                 out.truncate(start);
-                return SphRows { laplacian: Laplacian::Isph, options }.row(ctx, i, out);
+                return self.isph_row(ctx, i, out);
             }
         }
         // (ρ0/Δt)·∫u*·∇φ dΩ with the semi-analytical integral (R_I/2)⟨u*·n⟩, and α(ρ_ref − ρ*)·(−∫φ dΩ)/Δt²
@@ -380,12 +384,11 @@ impl InnerRows for IsphRRows {
     }
 
     fn has_fallback(&self) -> bool {
-        self.fallback.is_some()
+        self.fallback
     }
 
     fn fallback_row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
-        let options = self.fallback.expect("fallback rows are asked for only where there are some");
-        SphRows { laplacian: Laplacian::Isph, options }.row(ctx, i, out)
+        self.isph_row(ctx, i, out)
     }
 
     fn density_rhs(&self, ctx: &PpeContext, i: usize) -> f64 {
@@ -434,12 +437,9 @@ impl Method for IsphR {
         let weak = self.params.rankine.weak_row_ratio;
         let rows = IsphRRows {
             opts: self.params.rankine.options(sys.s),
-            weak_row: (weak > 0.0).then(|| (weak, self.params.projection.corrected_options())),
-            fallback: self
-                .params
-                .rankine
-                .fallback_isph_rows
-                .then(|| self.params.projection.corrected_options()),
+            weak_row_ratio: (weak > 0.0).then_some(weak),
+            fallback: self.params.rankine.fallback_isph_rows,
+            isph_options: self.params.projection.corrected_options(),
         };
         let mut p = Projection::with_rows("isph_r", self.params.projection, Box::new(rows));
         p.prepare(sys)?;
@@ -591,7 +591,12 @@ mod tests {
         let ctx = inputs.ctx(&cloud);
         let mut row = Vec::new();
         for rp in settings() {
-            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None, fallback: None };
+            let rows = IsphRRows {
+                opts: rp.options(cloud.s),
+                weak_row_ratio: None,
+                fallback: false,
+                isph_options: CorrectedOptions::default(),
+            };
             let op = rows.operator(&ctx);
             let (mut worst_sum, mut worst_b) = (0.0f64, 0.0f64);
             for i in 0..n {
@@ -629,7 +634,12 @@ mod tests {
         let u0 = [0.2, -0.6];
         let mut row = Vec::new();
         for rp in settings() {
-            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None, fallback: None };
+            let rows = IsphRRows {
+                opts: rp.options(cloud.s),
+                weak_row_ratio: None,
+                fallback: false,
+                isph_options: CorrectedOptions::default(),
+            };
             let mut worst = 0.0f64;
             for i in cloud.interior() {
                 let mut inputs = Inputs::new(n, 0.0);
@@ -678,7 +688,12 @@ mod tests {
         density_form.rho_star.iter_mut().for_each(|r| *r = RHO0 - c * DT * DT / alpha);
         let mut row = Vec::new();
         for rp in settings().into_iter().filter(|r| r.mls_basis == MlsBasisParam::Quadratic) {
-            let rows = IsphRRows { opts: rp.options(cloud.s), weak_row: None, fallback: None };
+            let rows = IsphRRows {
+                opts: rp.options(cloud.s),
+                weak_row_ratio: None,
+                fallback: false,
+                isph_options: CorrectedOptions::default(),
+            };
             for (name, inputs) in [("divergence", &div_form), ("density", &density_form)] {
                 let ctx = inputs.ctx(&cloud);
                 let mut worst = 0.0f64;

@@ -506,10 +506,10 @@ pub trait InnerRows: Send + Sync {
         false
     }
 
-    /// The fallback row of inner particle `i`, as `row` pushes and returns it. Called only where
+    /// The fallback row of inner particle `i`, pushed and returned as `row` does. Called only where
     /// `has_fallback` is true.
-    fn fallback_row(&self, ctx: &PpeContext, i: usize, out: &mut Vec<(u32, f64)>) -> f64 {
-        self.row(ctx, i, out)
+    fn fallback_row(&self, _ctx: &PpeContext, _i: usize, _out: &mut Vec<(u32, f64)>) -> f64 {
+        unreachable!("fallback rows asked of a method without them")
     }
 }
 
@@ -1249,16 +1249,16 @@ impl Projection {
                         sp.reuse_preconditioner = false;
                     }
                     result => {
-                        break Some(result.map_err(|reason| StepError::Solver {
-                            reason: match &own_rows_failure {
-                                Some(own) => format!("{own}; with the fallback rows: {reason}"),
-                                None => reason,
-                            } + &format!(
-                                "; {}",
-                                describe_least_anchored(&self.matrix, &self.unknowns, &p.pos)
-                            ),
-                            step: sys.step,
-                            t_tilde: sys.t_tilde(),
+                        break Some(result.map_err(|mut reason| {
+                            if let Some(own) = &own_rows_failure {
+                                reason = format!("{own}; with the fallback rows: {reason}");
+                            }
+                            let least = describe_least_anchored(&self.matrix, &self.unknowns, &p.pos);
+                            StepError::Solver {
+                                reason: format!("{reason}; {least}"),
+                                step: sys.step,
+                                t_tilde: sys.t_tilde(),
+                            }
                         })?)
                     }
                 }
