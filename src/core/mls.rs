@@ -8,6 +8,7 @@
 use std::mem::MaybeUninit;
 
 use crate::core::neighbours::CellGrid;
+use crate::core::simd::Simd;
 
 /// Smallest accepted Hadamard ratio det A / Π_k A_kk (∈ (0, 1]) before falling back to Shepard.
 pub const MIN_HADAMARD_RATIO: f64 = 1e-12;
@@ -206,6 +207,140 @@ impl Mls {
         }
     }
 
+    /// [`Self::shapes_batch`] for eight points, in the vector build `simd` where it has its own kernel: the
+    /// linear basis with the quartic weight (the paper's fit) runs in AVX-512 registers
+    /// (`batch_linear_quartic_avx512`), every other setting and build takes the lane loops. Both do the same
+    /// operations in the same order in each lane, so the values are bit-identical.
+    #[inline(always)]
+    pub fn shapes_batch8<'a>(
+        &self,
+        simd: Simd,
+        xs: &[f64; 8],
+        ys: &[f64; 8],
+        pos: &[[f64; 2]],
+        candidates: &[u32],
+        phi: &'a mut [MaybeUninit<[f64; 8]>],
+    ) -> ([MlsFit; 8], &'a [[f64; 8]]) {
+        #[cfg(target_arch = "x86_64")]
+        if simd == Simd::Avx512
+            && self.basis == MlsBasis::Linear
+            && self.weight == MlsWeight::Quartic
+            && simd.available()
+        {
+            assert!(candidates.len() <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
+            assert!(phi.len() >= candidates.len());
+            // SAFETY: the processor has AVX-512F (checked just above)
+            return unsafe { self.batch_linear_quartic_avx512(xs, ys, pos, candidates, phi) };
+        }
+        let _ = simd;
+        self.shapes_batch(xs, ys, pos, candidates, phi)
+    }
+
+    /// `batch_n::<3, 8>` with the quartic weight, one AVX-512 register per quantity across the eight points.
+    /// Each lane does `batch_n`'s operations in its order (no fused multiply-add, which `batch_n` does not
+    /// use either): the weight `poly` with its three selections merged into one mask, the bases ξ = dx/r_w,
+    /// ζ = dy/r_w, the moments a_rc += (w·P_r)·P_c with P_0 = 1 (w·1 = w exactly), the same Cholesky
+    /// solve, and Φ = w·((0 + c_0·1) + c_1 ξ + c_2 ζ) or w/Σw.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f")]
+    #[allow(clippy::needless_range_loop)]
+    unsafe fn batch_linear_quartic_avx512<'a>(
+        &self,
+        xs: &[f64; 8],
+        ys: &[f64; 8],
+        pos: &[[f64; 2]],
+        candidates: &[u32],
+        phi: &'a mut [MaybeUninit<[f64; 8]>],
+    ) -> ([MlsFit; 8], &'a [[f64; 8]]) {
+        use std::arch::x86_64::*;
+        const P: usize = 8;
+        let m = candidates.len();
+        // SAFETY: __m512d and [f64; 8] have the same size, and every bit pattern is valid for both
+        let store = |v: __m512d| -> [f64; P] { unsafe { std::mem::transmute::<__m512d, [f64; P]>(v) } };
+        let rw = _mm512_set1_pd(self.rw);
+        let cut2 = _mm512_set1_pd(self.rw * self.rw * (1.0 + 1e-9));
+        let (zero, one) = (_mm512_setzero_pd(), _mm512_set1_pd(1.0));
+        let (six, eight, three) = (_mm512_set1_pd(6.0), _mm512_set1_pd(8.0), _mm512_set1_pd(3.0));
+        let xv = _mm512_loadu_pd(xs.as_ptr());
+        let yv = _mm512_loadu_pd(ys.as_ptr());
+        let (mut a00, mut a01, mut a02, mut a11, mut a12, mut a22) = (zero, zero, zero, zero, zero, zero);
+        let (mut count, mut wsum) = (zero, zero);
+        // each candidate's weight and bases at the eight points, for the second pass
+        let mut kw = [const { MaybeUninit::<__m512d>::uninit() }; BATCH_CANDIDATES_MAX];
+        let mut kx = [const { MaybeUninit::<__m512d>::uninit() }; BATCH_CANDIDATES_MAX];
+        let mut kz = [const { MaybeUninit::<__m512d>::uninit() }; BATCH_CANDIDATES_MAX];
+        for (k, &j) in candidates.iter().enumerate() {
+            let q = pos[j as usize];
+            let dx = _mm512_sub_pd(_mm512_set1_pd(q[0]), xv);
+            let dy = _mm512_sub_pd(_mm512_set1_pd(q[1]), yv);
+            let d2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+            let qq = _mm512_div_pd(_mm512_sqrt_pd(d2), rw);
+            let q2 = _mm512_mul_pd(qq, qq);
+            // 1 − 6q² + 8q²·q − 3q²·q², left to right
+            let poly = _mm512_sub_pd(
+                _mm512_add_pd(
+                    _mm512_sub_pd(one, _mm512_mul_pd(six, q2)),
+                    _mm512_mul_pd(_mm512_mul_pd(eight, q2), qq),
+                ),
+                _mm512_mul_pd(_mm512_mul_pd(three, q2), q2),
+            );
+            // w = poly where q < 1, poly > 0 and d² ≤ cut² (ordered compares: a NaN lane gets 0, as there)
+            let supported = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(qq, one)
+                & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(poly, zero)
+                & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(d2, cut2);
+            let w = _mm512_maskz_mov_pd(supported, poly);
+            let bx = _mm512_div_pd(dx, rw);
+            let bz = _mm512_div_pd(dy, rw);
+            count = _mm512_add_pd(count, _mm512_maskz_mov_pd(supported, one));
+            wsum = _mm512_add_pd(wsum, w);
+            a00 = _mm512_add_pd(a00, w);
+            a01 = _mm512_add_pd(a01, _mm512_mul_pd(w, bx));
+            a02 = _mm512_add_pd(a02, _mm512_mul_pd(w, bz));
+            let w1 = _mm512_mul_pd(w, bx);
+            a11 = _mm512_add_pd(a11, _mm512_mul_pd(w1, bx));
+            a12 = _mm512_add_pd(a12, _mm512_mul_pd(w1, bz));
+            let w2 = _mm512_mul_pd(w, bz);
+            a22 = _mm512_add_pd(a22, _mm512_mul_pd(w2, bz));
+            kw[k].write(w);
+            kx[k].write(bx);
+            kz[k].write(bz);
+        }
+        let mut a = [[[0.0; P]; 3]; 3];
+        (a[0][0], a[0][1], a[0][2]) = (store(a00), store(a01), store(a02));
+        (a[1][1], a[1][2], a[2][2]) = (store(a11), store(a12), store(a22));
+        let (coef, ok) = cholesky_solve_e1_lanes::<3, P>(&a);
+        let (count, wsum) = (store(count), store(wsum));
+        let mut fits = [MlsFit::Empty; P];
+        let mut full_mask: __mmask8 = 0;
+        let mut inv = [0.0; P];
+        for p in 0..P {
+            if count[p] == 0.0 {
+                continue;
+            }
+            if count[p] > 3.0 && ok[p] {
+                full_mask |= 1 << p;
+                fits[p] = MlsFit::Full;
+                continue;
+            }
+            inv[p] = 1.0 / wsum[p];
+            fits[p] = MlsFit::Shepard;
+        }
+        let inv = _mm512_loadu_pd(inv.as_ptr());
+        let c0 = _mm512_add_pd(zero, _mm512_mul_pd(_mm512_loadu_pd(coef[0].as_ptr()), one));
+        let c1 = _mm512_loadu_pd(coef[1].as_ptr());
+        let c2 = _mm512_loadu_pd(coef[2].as_ptr());
+        for k in 0..m {
+            // SAFETY: the first `m` entries were written in the loop above
+            let (w, bx, bz) = unsafe { (kw[k].assume_init(), kx[k].assume_init(), kz[k].assume_init()) };
+            let cp = _mm512_add_pd(_mm512_add_pd(c0, _mm512_mul_pd(c1, bx)), _mm512_mul_pd(c2, bz));
+            let v = _mm512_mask_blend_pd(full_mask, _mm512_mul_pd(w, inv), _mm512_mul_pd(w, cp));
+            phi[k].write(store(v));
+        }
+        // SAFETY: the first `m` rows were written just above
+        let fits_phi = unsafe { std::slice::from_raw_parts(phi.as_ptr().cast(), m) };
+        (fits, fits_phi)
+    }
+
     /// At one point x, from one pass over the candidates: the stabilisation fit (the quadratic fit with
     /// `self`'s weight and r_w if it is full, else the linear one if full, else none) into `stab`, and the fit
     /// of `self` itself (Shepard fallback) into `own`, one value per candidate (0 outside the support;
@@ -259,6 +394,185 @@ impl Mls {
                 } else {
                     0.0
                 };
+            }
+        };
+        let stab_coef: Option<&[f64]> = match (&coef6, &coef3) {
+            (Some(c6), _) => Some(&c6[..]),
+            (None, Some(c3)) => Some(&c3[..]),
+            (None, None) => None,
+        };
+        if let Some(c) = stab_coef {
+            shapes(c, stab);
+        }
+        let own_coef: Option<&[f64]> = match self.basis {
+            MlsBasis::Linear => coef3.as_ref().map(|c| &c[..]),
+            MlsBasis::Quadratic => coef6.as_ref().map(|c| &c[..]),
+        };
+        let fit = if count == 0 {
+            own[..m].iter_mut().for_each(|v| *v = 0.0);
+            MlsFit::Empty
+        } else if let Some(c) = own_coef {
+            shapes(c, own);
+            MlsFit::Full
+        } else {
+            let inv = 1.0 / wsum;
+            for k in 0..m {
+                own[k] = kw[k] * inv;
+            }
+            MlsFit::Shepard
+        };
+        (stab_coef.is_some(), fit)
+    }
+
+    /// [`Self::centre_shapes`] in the vector build `simd`: with AVX-512 the 21 moment sums run in three
+    /// registers (each candidate's w·P_r·P_c added in candidate order, as there) and the shape functions
+    /// eight candidates at a time; every other build takes the scalar loop. Bit-identical.
+    #[inline(always)]
+    pub fn centre_shapes_in(
+        &self,
+        simd: Simd,
+        x: [f64; 2],
+        pos: &[[f64; 2]],
+        candidates: &[u32],
+        stab: &mut [f64],
+        own: &mut [f64],
+    ) -> (bool, MlsFit) {
+        #[cfg(target_arch = "x86_64")]
+        if simd == Simd::Avx512 && simd.available() {
+            let m = candidates.len();
+            assert!(m <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
+            assert!(stab.len() >= m && own.len() >= m);
+            // SAFETY: the processor has AVX-512F (checked just above)
+            return unsafe { self.centre_shapes_avx512(x, pos, candidates, stab, own) };
+        }
+        let _ = simd;
+        self.centre_shapes(x, pos, candidates, stab, own)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f")]
+    #[allow(clippy::needless_range_loop)]
+    unsafe fn centre_shapes_avx512(
+        &self,
+        x: [f64; 2],
+        pos: &[[f64; 2]],
+        candidates: &[u32],
+        stab: &mut [f64],
+        own: &mut [f64],
+    ) -> (bool, MlsFit) {
+        use std::arch::x86_64::*;
+        const Q: usize = 6;
+        // the upper triangle (r, c ≥ r) row by row, in `add_moment`'s order, over 24 lanes (3 unused)
+        const PAIRS: [(usize, usize); 21] = {
+            let mut o = [(0, 0); 21];
+            let (mut r, mut n) = (0, 0);
+            while r < Q {
+                let mut c = r;
+                while c < Q {
+                    o[n] = (r, c);
+                    n += 1;
+                    c += 1;
+                }
+                r += 1;
+            }
+            o
+        };
+        // lane indices into P = [1, ξ, ζ, ξ², ξζ, ζ², 0, 0]; the unused lanes read the zero at 6
+        const fn lanes(which: usize, part: usize) -> [i64; 8] {
+            let mut o = [6i64; 8];
+            let mut l = 0;
+            while l < 8 {
+                let n = part * 8 + l;
+                if n < 21 {
+                    o[l] = if which == 0 { PAIRS[n].0 as i64 } else { PAIRS[n].1 as i64 };
+                }
+                l += 1;
+            }
+            o
+        }
+        const IDX: [[[i64; 8]; 3]; 2] = {
+            let mut o = [[[0i64; 8]; 3]; 2];
+            let mut w = 0;
+            while w < 2 {
+                let mut p = 0;
+                while p < 3 {
+                    o[w][p] = lanes(w, p);
+                    p += 1;
+                }
+                w += 1;
+            }
+            o
+        };
+        let load_idx = |v: &[i64; 8]| _mm512_loadu_si512(v.as_ptr().cast());
+        let ri = [load_idx(&IDX[0][0]), load_idx(&IDX[0][1]), load_idx(&IDX[0][2])];
+        let ci = [load_idx(&IDX[1][0]), load_idx(&IDX[1][1]), load_idx(&IDX[1][2])];
+        let m = candidates.len();
+        let zero = _mm512_setzero_pd();
+        // [1, 1, 1, ξ, ξ, ζ, 0, 0] · [1, ξ, ζ, ξ, ζ, ζ, 0, 0] = P (x · 1 = x exactly)
+        let ones_left = _mm512_setr_pd(1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let ones_right = _mm512_setr_pd(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let mut acc = [zero; 3];
+        let mut count = 0usize;
+        let mut wsum = 0.0;
+        // weights (0: unsupported) and bases, one array per basis term, padded with zeros to a multiple of 8
+        let mut kw = [0.0; BATCH_CANDIDATES_MAX];
+        let mut kb = [[0.0; BATCH_CANDIDATES_MAX]; Q];
+        for (k, &j) in candidates.iter().enumerate() {
+            if let Some((w, p)) = self.weighted_basis::<Q>(x, pos[j as usize]) {
+                count += 1;
+                wsum += w;
+                let (xi, zeta) = (_mm512_set1_pd(p[1]), _mm512_set1_pd(p[2]));
+                // left: lanes 3, 4 ξ and 5 ζ; right: 1, 3 ξ and 2, 4, 5 ζ
+                let left =
+                    _mm512_mask_blend_pd(0b0010_0000, _mm512_mask_blend_pd(0b0001_1000, ones_left, xi), zeta);
+                let right = _mm512_mask_blend_pd(
+                    0b0011_0100,
+                    _mm512_mask_blend_pd(0b0000_1010, ones_right, xi),
+                    zeta,
+                );
+                let pk = _mm512_mul_pd(left, right);
+                let wv = _mm512_set1_pd(w);
+                for part in 0..3 {
+                    let pr = _mm512_permutexvar_pd(ri[part], pk);
+                    let pc = _mm512_permutexvar_pd(ci[part], pk);
+                    acc[part] = _mm512_add_pd(acc[part], _mm512_mul_pd(_mm512_mul_pd(wv, pr), pc));
+                }
+                kw[k] = w;
+                for r in 0..Q {
+                    kb[r][k] = p[r];
+                }
+            }
+        }
+        // SAFETY: __m512d and [f64; 8] have the same size, and every bit pattern is valid for both
+        let flat: [[f64; 8]; 3] = unsafe { std::mem::transmute::<[__m512d; 3], [[f64; 8]; 3]>(acc) };
+        let mut a = [[0.0; Q]; Q];
+        for (n, &(r, c)) in PAIRS.iter().enumerate() {
+            a[r][c] = flat[n / 8][n % 8];
+        }
+        let block3: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| a[r][c]));
+        let coef6 = if count > 6 { cholesky_solve_e1(&a) } else { None };
+        let coef3 = if count > 3 { cholesky_solve_e1(&block3) } else { None };
+        // Φ_k = w_k · Σ_r c_r P_r (summed from 0 in r order), or 0 where unsupported, eight candidates at a time
+        let shapes = |coef: &[f64], out: &mut [f64]| {
+            let mut k = 0;
+            while k < m {
+                // SAFETY: the arrays hold BATCH_CANDIDATES_MAX (a multiple of 8) ≥ k + 8 entries
+                unsafe {
+                    let w = _mm512_loadu_pd(kw.as_ptr().add(k));
+                    let mut cp = zero;
+                    for r in 0..coef.len() {
+                        let b = _mm512_loadu_pd(kb[r].as_ptr().add(k));
+                        cp = _mm512_add_pd(cp, _mm512_mul_pd(_mm512_set1_pd(coef[r]), b));
+                    }
+                    let supported = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, zero);
+                    let v: [f64; 8] = std::mem::transmute::<__m512d, [f64; 8]>(_mm512_maskz_mov_pd(
+                        supported,
+                        _mm512_mul_pd(w, cp),
+                    ));
+                    let n = (m - k).min(8);
+                    out[k..k + n].copy_from_slice(&v[..n]);
+                }
+                k += 8;
             }
         };
         let stab_coef: Option<&[f64]> = match (&coef6, &coef3) {
@@ -736,6 +1050,8 @@ mod tests {
         pos.extend((0..6).map(|k| [3.0 + 0.05 * k as f64, 3.0]));
         let mut rng = SplitMix64::new(7);
         let mut fits_seen = [0usize; 3];
+        let builds: Vec<Simd> =
+            [Simd::Portable, Simd::Avx2, Simd::Avx512].into_iter().filter(|b| b.available()).collect();
         for m in all_settings(s) {
             for round in 0..40 {
                 // eight points spread ±2 s about a centre inside the cloud, at its edge, beyond it, or on
@@ -756,26 +1072,59 @@ mod tests {
                 let xs: [f64; 8] = std::array::from_fn(|_| c[0] + spread());
                 let ys: [f64; 8] =
                     std::array::from_fn(|_| if round % 4 == 3 { c[1] } else { c[1] + spread() });
-                let mut buf = vec![MaybeUninit::new([f64::NAN; 8]); cands.len()];
-                let (fits, phi) = m.shapes_batch(&xs, &ys, &pos, &cands, &mut buf);
-                for p in 0..8 {
-                    let mut one = vec![None; cands.len()];
-                    let fit = m.for_each_shape([xs[p], ys[p]], &pos, cands.iter().copied(), |idx, _, v| {
-                        one[idx] = Some(v)
-                    });
-                    assert_eq!(fits[p], fit, "{m:?} at ({}, {})", xs[p], ys[p]);
-                    fits_seen[fit as usize] += 1;
-                    for k in 0..cands.len() {
-                        match one[k] {
-                            Some(v) => assert_eq!(
-                                phi[k][p].to_bits(),
-                                v.to_bits(),
-                                "{m:?}: point {p}, candidate {k}"
-                            ),
-                            // outside the support: a zero of either sign, which adds nothing to a sum
-                            None => assert_eq!(phi[k][p], 0.0, "{m:?}: point {p}, candidate {k}"),
+                for &build in &builds {
+                    let mut buf = vec![MaybeUninit::new([f64::NAN; 8]); cands.len()];
+                    let (fits, phi) = m.shapes_batch8(build, &xs, &ys, &pos, &cands, &mut buf);
+                    for p in 0..8 {
+                        let mut one = vec![None; cands.len()];
+                        let fit =
+                            m.for_each_shape([xs[p], ys[p]], &pos, cands.iter().copied(), |idx, _, v| {
+                                one[idx] = Some(v)
+                            });
+                        assert_eq!(fits[p], fit, "{m:?} at ({}, {})", xs[p], ys[p]);
+                        fits_seen[fit as usize] += 1;
+                        for k in 0..cands.len() {
+                            match one[k] {
+                                Some(v) => assert_eq!(
+                                    phi[k][p].to_bits(),
+                                    v.to_bits(),
+                                    "{m:?}: point {p}, candidate {k}"
+                                ),
+                                // outside the support: a zero of either sign, which adds nothing to a sum
+                                None => assert_eq!(phi[k][p], 0.0, "{m:?}: point {p}, candidate {k}"),
+                            }
                         }
                     }
+                    // both fits at one point, against the quadratic-then-linear full fits and `self`'s own fit
+                    let x = [xs[0], ys[0]];
+                    let (mut stab, mut own) = (vec![f64::NAN; cands.len()], vec![f64::NAN; cands.len()]);
+                    let (stab_full, fit) = m.centre_shapes_in(build, x, &pos, &cands, &mut stab, &mut own);
+                    let one_fit = |mls: Mls, full_only: bool| {
+                        let mut v = vec![0.0; cands.len()];
+                        let put = |idx: usize, _: u32, phi: f64| v[idx] = phi;
+                        let fit = if full_only {
+                            mls.for_each_full_shape(x, &pos, cands.iter().copied(), put)
+                        } else {
+                            mls.for_each_shape(x, &pos, cands.iter().copied(), put)
+                        };
+                        (fit, v)
+                    };
+                    let (q, l) = (
+                        Mls::new(MlsBasis::Quadratic, m.weight, m.rw),
+                        Mls::new(MlsBasis::Linear, m.weight, m.rw),
+                    );
+                    let want_stab = match (one_fit(q, true), one_fit(l, true)) {
+                        ((MlsFit::Full, v), _) | (_, (MlsFit::Full, v)) => Some(v),
+                        _ => None,
+                    };
+                    assert_eq!(stab_full, want_stab.is_some(), "{build:?} {m:?} at {x:?}");
+                    let (want_fit, want_own) = one_fit(m, false);
+                    assert_eq!(fit, want_fit, "{build:?} {m:?} at {x:?}");
+                    let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                    if let Some(v) = want_stab {
+                        assert_eq!(bits(&stab), bits(&v), "{build:?} {m:?} at {x:?}: stabilisation fit");
+                    }
+                    assert_eq!(bits(&own), bits(&want_own), "{build:?} {m:?} at {x:?}: own fit");
                 }
             }
         }

@@ -268,10 +268,13 @@ impl<'a> RankineOperator<'a> {
             }
         }
         let normal_mean = match (m, batched) {
-            (usize::MAX, _) => self.circle_fits(i, r, u, self.candidates(i), None, |k| k, start, out),
+            (usize::MAX, _) => {
+                self.circle_fits(i, r, u, self.candidates(i), None, Simd::Portable, |k| k, start, out)
+            }
             (_, None) => {
                 let (near_idx, near_j) = (&near_idx[..m], &near_j[..m]);
-                self.circle_fits(i, r, u, near_j.iter().copied(), None, |k| near_idx[k] as usize, start, out)
+                let slot = |k| near_idx[k] as usize;
+                self.circle_fits(i, r, u, near_j.iter().copied(), None, Simd::Portable, slot, start, out)
             }
             (_, Some(simd)) => {
                 let n = Near { i, r, u, idx: &near_idx[..m], j: &near_j[..m], start };
@@ -305,27 +308,32 @@ impl<'a> RankineOperator<'a> {
     }
 
     #[inline(always)]
-    fn near_fits_portable(&self, n: Near<'_>, out: &mut [(u32, f64)]) -> f64 {
+    fn near_fits_in(&self, n: Near<'_>, out: &mut [(u32, f64)], simd: Simd) -> f64 {
         let slot = |k: usize| n.idx[k] as usize;
-        self.circle_fits(n.i, n.r, n.u, n.j.iter().copied(), Some(n.j), slot, n.start, out)
+        self.circle_fits(n.i, n.r, n.u, n.j.iter().copied(), Some(n.j), simd, slot, n.start, out)
+    }
+
+    fn near_fits_portable(&self, n: Near<'_>, out: &mut [(u32, f64)]) -> f64 {
+        self.near_fits_in(n, out, Simd::Portable)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn near_fits_avx2(&self, n: Near<'_>, out: &mut [(u32, f64)]) -> f64 {
-        self.near_fits_portable(n, out)
+        self.near_fits_in(n, out, Simd::Avx2)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma,avx512f")]
     unsafe fn near_fits_avx512(&self, n: Near<'_>, out: &mut [(u32, f64)]) -> f64 {
-        self.near_fits_portable(n, out)
+        self.near_fits_in(n, out, Simd::Avx512)
     }
 
     /// The MLS fits of `circle_row` over `cands` (I first), whose k-th member is candidate `slot(k)` of
     /// the row at `out[start..]`; returns the circle mean of u·e_k (0 without u). `slice`, the same
     /// candidates as a slice if there is one, lets the circle points be fitted eight at a time
-    /// ([`Mls::shapes_batch`]: the same sums in the same order as one point at a time).
+    /// ([`Mls::shapes_batch8`]: the same sums in the same order as one point at a time); `simd` is the build
+    /// those batched fits and the centre fits run in ([`Mls::centre_shapes_in`]).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn circle_fits<C>(
@@ -335,6 +343,7 @@ impl<'a> RankineOperator<'a> {
         u: Option<&[[f64; 2]]>,
         cands: C,
         slice: Option<&[u32]>,
+        simd: Simd,
         slot: impl Fn(usize) -> usize,
         start: usize,
         out: &mut [(u32, f64)],
@@ -356,7 +365,7 @@ impl<'a> RankineOperator<'a> {
                 let ey: [f64; BATCH] = std::array::from_fn(|p| dirs[p][1]);
                 let xs: [f64; BATCH] = std::array::from_fn(|p| xi[0] + r * ex[p]);
                 let ys: [f64; BATCH] = std::array::from_fn(|p| xi[1] + r * ey[p]);
-                let (fits, phi) = self.opts.mls.shapes_batch(&xs, &ys, self.pos, cs, &mut phi_buf);
+                let (fits, phi) = self.opts.mls.shapes_batch8(simd, &xs, &ys, self.pos, cs, &mut phi_buf);
                 // The sums of the one-point-at-a-time loop below, in its order for each accumulator: every
                 // slot takes its points in turn (a point without support adds an exact zero), and the owner
                 // I (slot 0) takes 1/N_θ for a point with no candidate in its support, where that point's
@@ -406,9 +415,10 @@ impl<'a> RankineOperator<'a> {
         }
         if let (Some(c), Some(cs), CentreTerm::Mls) = (self.stabilisation_weight(r), slice, self.opts.centre)
         {
-            // both fits at x_I from one pass ([`Mls::centre_shapes`]), added in the order of the two below
+            // both fits at x_I from one pass ([`Mls::centre_shapes_in`]), added in the order of the two below
             let (mut stab, mut own) = ([0.0; NEAR_MAX], [0.0; NEAR_MAX]);
-            let (stab_full, fit) = self.opts.mls.centre_shapes(xi, self.pos, cs, &mut stab, &mut own);
+            let (stab_full, fit) =
+                self.opts.mls.centre_shapes_in(simd, xi, self.pos, cs, &mut stab, &mut own);
             if stab_full {
                 for (k, v) in stab[..cs.len()].iter().enumerate() {
                     out[start + slot(k)].1 += c * v;
