@@ -4,8 +4,9 @@
 # step whose pressure system does not solve (BiCGSTAB and the LU fallback both fail) is solved once more
 # with ISPH's rows (20a) for the inner fluid particles. The summary's `row_fallback_steps` counts those
 # steps. With the model alone, ISPH_R's runs at these M end on a pressure solve between t~ = 25 and 53.
-# Cost, one thread per job: 957 CPU s at M = 2880 (10 periods, 169 fallback steps) and, via `trace` on
-# shared cores, 3575 s of wall time at 4500 (10 periods, 95); 6480 and 8820 have not been run.
+# Measured 2026-12-21, one thread per job, wall time beside other work: M = 2880 10 periods (169 fallback
+# steps; 957 CPU s in session 16), 4500 10 periods (95; 1309 s), 6480 fails at t~ 80.91 (79; 1158 s),
+# 8820 fails at t~ 91.73 (248; 1413 s): a particle out of the tank after steps on end on ISPH's rows.
 name: sloshing_violent_isph_r_fallback
 description: violent sway sloshing, 10 periods, ISPH_R with the collision model at 1.0 s and ISPH's rows where its own do not solve × M = 2880…8820
 case:

@@ -567,6 +567,8 @@ pub struct Projection {
     vel_n: Vec<[f64; 2]>,
     u_star: Vec<[f64; 2]>,
     visc: Vec<[f64; 2]>,
+    /// 2 m_j ν/ρ0 per particle, the pair-independent factor of the viscous term
+    visc_coef: Vec<f64>,
     div: Vec<f64>,
     alpha_i: Vec<f64>,
     rho_ref: Vec<f64>,
@@ -621,6 +623,7 @@ impl Projection {
             vel_n: Vec::new(),
             u_star: Vec::new(),
             visc: Vec::new(),
+            visc_coef: Vec::new(),
             div: Vec::new(),
             alpha_i: Vec::new(),
             rho_ref: Vec::new(),
@@ -783,6 +786,13 @@ impl Projection {
             let p = &sys.particles;
             let k = sys.kernel;
             let nbrs = &sys.nbrs;
+            if nu != 0.0 {
+                // the same products, in the same order, as 2 m_j ν/ρ0 · F r²/(r² + η²) once per pair was
+                for (c, &m) in self.visc_coef.iter_mut().zip(&p.mass) {
+                    *c = 2.0 * m * nu / rho0;
+                }
+            }
+            let coef = &self.visc_coef;
             let visc_of = |i: usize| -> [f64; 2] {
                 if nu == 0.0 {
                     return [0.0; 2];
@@ -796,7 +806,7 @@ impl Projection {
                     let r2 = r[0] * r[0] + r[1] * r[1];
                     let f = k.grad_factor(r2.sqrt());
                     // 2 m_j ν/ρ0 (r·∇W)/(r² + η²) u_ij, with r·∇W = F r²
-                    let c = 2.0 * p.mass[j] * nu / rho0 * f * r2 / (r2 + eta2);
+                    let c = coef[j] * f * r2 / (r2 + eta2);
                     a[0] += c * (ui[0] - p.vel[j][0]);
                     a[1] += c * (ui[1] - p.vel[j][1]);
                 }
@@ -1658,6 +1668,7 @@ impl Method for Projection {
             &mut self.rho_ref_step,
             &mut self.rho_ratio,
             &mut self.p_alpha,
+            &mut self.visc_coef,
         ] {
             v.clear();
             v.resize(n, 0.0);
