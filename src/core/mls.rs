@@ -396,32 +396,7 @@ impl Mls {
                 };
             }
         };
-        let stab_coef: Option<&[f64]> = match (&coef6, &coef3) {
-            (Some(c6), _) => Some(&c6[..]),
-            (None, Some(c3)) => Some(&c3[..]),
-            (None, None) => None,
-        };
-        if let Some(c) = stab_coef {
-            shapes(c, stab);
-        }
-        let own_coef: Option<&[f64]> = match self.basis {
-            MlsBasis::Linear => coef3.as_ref().map(|c| &c[..]),
-            MlsBasis::Quadratic => coef6.as_ref().map(|c| &c[..]),
-        };
-        let fit = if count == 0 {
-            own[..m].iter_mut().for_each(|v| *v = 0.0);
-            MlsFit::Empty
-        } else if let Some(c) = own_coef {
-            shapes(c, own);
-            MlsFit::Full
-        } else {
-            let inv = 1.0 / wsum;
-            for k in 0..m {
-                own[k] = kw[k] * inv;
-            }
-            MlsFit::Shepard
-        };
-        (stab_coef.is_some(), fit)
+        self.centre_fits_from(&coef6, &coef3, count, wsum, &kw[..m], stab, own, shapes)
     }
 
     /// [`Self::centre_shapes`] in the vector build `simd`: with AVX-512 the 21 moment sums run in three
@@ -575,7 +550,27 @@ impl Mls {
                 k += 8;
             }
         };
-        let stab_coef: Option<&[f64]> = match (&coef6, &coef3) {
+        self.centre_fits_from(&coef6, &coef3, count, wsum, &kw[..m], stab, own, shapes)
+    }
+
+    /// The end of both centre fits: the stabilisation fit (quadratic if full, else linear if full, else none)
+    /// into `stab` and `self`'s own fit (Shepard fallback) into `own`, from the two Cholesky solutions, the
+    /// support count, Σw, the candidates' weights `kw` and `shapes(coef, out)`, which writes w_k·Σ_r c_r P_r.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn centre_fits_from(
+        &self,
+        coef6: &Option<[f64; 6]>,
+        coef3: &Option<[f64; 3]>,
+        count: usize,
+        wsum: f64,
+        kw: &[f64],
+        stab: &mut [f64],
+        own: &mut [f64],
+        shapes: impl Fn(&[f64], &mut [f64]),
+    ) -> (bool, MlsFit) {
+        let m = kw.len();
+        let stab_coef: Option<&[f64]> = match (coef6, coef3) {
             (Some(c6), _) => Some(&c6[..]),
             (None, Some(c3)) => Some(&c3[..]),
             (None, None) => None,
