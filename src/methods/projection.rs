@@ -567,7 +567,7 @@ pub struct Projection {
     vel_n: Vec<[f64; 2]>,
     u_star: Vec<[f64; 2]>,
     visc: Vec<[f64; 2]>,
-    /// 2 m_j ν/ρ0 per particle, the pair-independent factor of the viscous term
+    /// 2 m_j ν/ρ0 per particle (set in `prepare`), the pair-independent factor of the viscous term
     visc_coef: Vec<f64>,
     div: Vec<f64>,
     alpha_i: Vec<f64>,
@@ -786,12 +786,6 @@ impl Projection {
             let p = &sys.particles;
             let k = sys.kernel;
             let nbrs = &sys.nbrs;
-            if nu != 0.0 {
-                // the same products, in the same order, as 2 m_j ν/ρ0 · F r²/(r² + η²) once per pair was
-                for (c, &m) in self.visc_coef.iter_mut().zip(&p.mass) {
-                    *c = 2.0 * m * nu / rho0;
-                }
-            }
             let coef = &self.visc_coef;
             let visc_of = |i: usize| -> [f64; 2] {
                 if nu == 0.0 {
@@ -1668,7 +1662,6 @@ impl Method for Projection {
             &mut self.rho_ref_step,
             &mut self.rho_ratio,
             &mut self.p_alpha,
-            &mut self.visc_coef,
         ] {
             v.clear();
             v.resize(n, 0.0);
@@ -1679,6 +1672,9 @@ impl Method for Projection {
         self.collide.resize(n, [0.0; 2]);
         let p = &sys.particles;
         self.vol = p.mass.iter().map(|m| m / rho0).collect();
+        // the same products, in the same order, as 2 m_j ν/ρ0 · F r²/(r² + η²) per pair was
+        let nu = sys.physics.nu;
+        self.visc_coef = p.mass.iter().map(|m| 2.0 * m * nu / rho0).collect();
         self.include = p.kind.iter().map(|&k| k != Kind::Dummy).collect();
         self.ma_include = vec![false; n];
         self.grad_include = vec![true; n];
