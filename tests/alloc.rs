@@ -71,13 +71,14 @@ fn wcsph_steps_allocate_nothing_once_warm() {
 }
 
 /// Warm projection steps (BiCGSTAB + ILU(0), the default solver) of `method` on the closed-tank dam break
-/// allocate nothing. Serial, as the WCSPH test: the parallel loops only split the same work over rayon.
+/// allocate nothing. Serial, as the WCSPH test; `steps_on_two_threads_allocate_nothing` runs
+/// the parallel loops and the solver's joins.
 fn projection_steps_allocate_nothing(method: &mut dyn Method, dt_tilde: f64, warm: usize, steps: usize) {
     let case = DamBreak { params: DamBreakParams { particles: 800, top_wall: true, ..Default::default() } };
     steps_on_case_allocate_nothing(method, &case, dt_tilde, warm, steps);
 }
 
-/// The same on any case.
+/// The same on any case, on one thread.
 fn steps_on_case_allocate_nothing(
     method: &mut dyn Method,
     case: &dyn Case,
@@ -85,23 +86,61 @@ fn steps_on_case_allocate_nothing(
     warm: usize,
     steps: usize,
 ) {
+    steps_on_threads_allocate_nothing(method, case, 1, dt_tilde, warm, steps);
+}
+
+/// The same on `threads` threads: the steps run inside a rayon pool of that size, as the runner runs a
+/// job (`install`), so that the parallel loops and the solver's joins are the ones of a real run. (Called
+/// from outside a pool, each parallel loop would inject its job into the pool's global queue, and that
+/// queue allocates a block every 63 jobs: a cost of the test's set-up, not of the step.)
+fn steps_on_threads_allocate_nothing(
+    method: &mut dyn Method,
+    case: &dyn Case,
+    threads: usize,
+    dt_tilde: f64,
+    warm: usize,
+    steps: usize,
+) {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let setup = case.setup().unwrap();
-    let mut sys = setup.system(1);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let mut sys = setup.system(threads);
     method.prepare(&mut sys).unwrap();
     let dt = dt_tilde * setup.physics.t_ref();
-    // warm-up: the system and the assembly buffers reach their working sizes (ISPH_R's matrix still grew
-    // once at step 28 of 60 with 20 warm steps: 40 are taken)
-    for _ in 0..warm {
-        method.step(&mut sys, dt).unwrap();
-    }
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    for _ in 0..steps {
-        method.step(&mut sys, dt).unwrap();
-        sys.check(method.checks_density()).unwrap();
-    }
-    let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
-    assert_eq!(allocations, 0, "{} : {allocations} heap allocations in {steps} warm steps", method.name());
+    let allocations = pool.install(|| {
+        // warm-up: the system and the assembly buffers reach their working sizes (ISPH_R's matrix still
+        // grew once at step 28 of 60 with 20 warm steps: 40 are taken)
+        for _ in 0..warm {
+            method.step(&mut sys, dt).unwrap();
+        }
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for _ in 0..steps {
+            method.step(&mut sys, dt).unwrap();
+            sys.check(method.checks_density()).unwrap();
+        }
+        ALLOCATIONS.load(Ordering::SeqCst) - before
+    });
+    assert_eq!(
+        allocations,
+        0,
+        "{} on {threads} threads: {allocations} heap allocations in {steps} warm steps",
+        method.name()
+    );
+}
+
+#[test]
+fn steps_on_two_threads_allocate_nothing() {
+    // the Table-1 configurations (experiments/table1.yaml) on the closed dam break, on two threads
+    let case = DamBreak { params: DamBreakParams { particles: 800, top_wall: true, ..Default::default() } };
+    let projection =
+        ProjectionParams { alpha: 0.0, shifting: Shifting::Lind2012, ilu_blocks: 2, ..Default::default() };
+    steps_on_threads_allocate_nothing(&mut Projection::cisph2(projection), &case, 2, 0.002, 30, 60);
+    let params = IsphRParams {
+        projection: ProjectionParams { collision_distance: 1.0, ..projection },
+        rankine: RankineParams { stabilisation: 2.0, ..Default::default() },
+    };
+    steps_on_threads_allocate_nothing(&mut IsphR::new(params), &case, 2, 0.008, 40, 40);
+    steps_on_threads_allocate_nothing(&mut Wcsph::new(WcsphParams::default()), &case, 2, 0.000313, 20, 100);
 }
 
 #[test]

@@ -164,7 +164,9 @@ fn direction_bits(dx: f64, dy: f64) -> (u8, u8) {
     (q, s)
 }
 
-/// The counts of §9 for particle `i`, with whether it is a candidate.
+/// The counts of §9 for particle `i`, with whether it is a candidate. A particle that is not a candidate
+/// passes no test whatever its counts, so they are left at 0 for it (most particles: the scan of
+/// directions is the costly part).
 struct Census {
     candidate: bool,
     /// A fluid neighbour that was not free surface at the previous step.
@@ -178,7 +180,11 @@ struct Census {
 fn census(params: &FsParams, inp: &FsInput, i: usize) -> Census {
     let two = params.candidate_history_steps >= 2;
     let hist = |j: usize| inp.previous[j] || (two && inp.before_previous[j]);
-    let mut c = Census { candidate: hist(i), inner_fluid_neighbour: false, num_a: 0, num_b: 0, num_c: 0 };
+    let candidate = hist(i) || inp.neighbours.of(i).iter().any(|&j| hist(j as usize));
+    let mut c = Census { candidate, inner_fluid_neighbour: false, num_a: 0, num_b: 0, num_c: 0 };
+    if !candidate {
+        return c;
+    }
     let (mut qb, mut sb) = (0u8, 0u8);
     let pi = inp.pos[i];
     let (b_fluid_only, c_fluid_only) = match params.direction_kinds {
@@ -188,7 +194,6 @@ fn census(params: &FsParams, inp: &FsInput, i: usize) -> Census {
     };
     for &j in inp.neighbours.of(i) {
         let j = j as usize;
-        c.candidate |= hist(j);
         c.num_a += inp.previous[j] as usize;
         c.inner_fluid_neighbour |= inp.kind[j] == Kind::Fluid && !inp.previous[j];
         let (q, s) = direction_bits(inp.pos[j][0] - pi[0], inp.pos[j][1] - pi[1]);

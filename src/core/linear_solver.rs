@@ -162,19 +162,19 @@ impl CsrMatrix {
     /// If a column is `>= n_cols`, a row is not sorted with distinct columns, or the lengths do not add
     /// up to `entries.len()`.
     pub fn extend_canonical_rows(&mut self, entries: &[(usize, f64)], lengths: &[u32]) {
-        let mut k = 0;
+        let (base, mut k) = (self.col_indices.len(), 0);
         for &len in lengths {
             let row = &entries[k..k + len as usize];
             k += len as usize;
-            for (m, &(col, value)) in row.iter().enumerate() {
-                assert!(col < self.n_cols, "column {col} out of range for {} columns", self.n_cols);
-                assert!(m == 0 || row[m - 1].0 < col, "row not sorted by distinct columns");
-                self.col_indices.push(col);
-                self.values.push(value);
+            if let Some(&(last, _)) = row.last() {
+                assert!(last < self.n_cols, "column {last} out of range for {} columns", self.n_cols);
             }
-            self.row_offsets.push(self.col_indices.len());
+            assert!(row.windows(2).all(|w| w[0].0 < w[1].0), "row not sorted by distinct columns");
+            self.row_offsets.push(base + k);
         }
         assert_eq!(k, entries.len(), "row lengths do not cover the entries");
+        self.col_indices.extend(entries.iter().map(|e| e.0));
+        self.values.extend(entries.iter().map(|e| e.1));
     }
 
     /// Number of rows pushed so far.
@@ -904,6 +904,32 @@ fn apply_blocks(blocks: &[IluBlock], y: &[f64], z: &mut [f64], first: usize, par
 }
 
 impl IluBlock {
+    /// Room in every buffer for the whole system's `rows` and `nnz`, not only this block's share: the
+    /// split between the blocks moves from step to step, and buffers sized to a block would grow again
+    /// each time it gets a few more rows (the time loop would allocate). One block's buffers then grow
+    /// only when the whole system does.
+    fn reserve_for(&mut self, rows: usize, nnz: usize) {
+        fn room<T>(v: &mut Vec<T>, cap: usize) {
+            if v.capacity() < cap {
+                v.reserve(cap - v.len());
+            }
+        }
+        room(&mut self.values, nnz + 8);
+        for v in [&mut self.l_vals, &mut self.u_vals] {
+            room(v, nnz);
+        }
+        for v in [&mut self.l_cols, &mut self.u_cols] {
+            room(v, nnz);
+        }
+        for v in [&mut self.lo, &mut self.diag, &mut self.hi, &mut self.position_of_col] {
+            room(v, rows);
+        }
+        for v in [&mut self.l_off, &mut self.u_off] {
+            room(v, rows + 1);
+        }
+        room(&mut self.u_inv_diag, rows);
+    }
+
     /// ILU(0) of the block, IKJ order: for each row i and each k < i stored in it and in the block,
     /// l_ik = a_ik / u_kk, then a_ij ← a_ij − l_ik u_kj for the j > k stored in both rows i and k and in
     /// the block. Rows are in canonical form (sorted columns), so a row's entries in the block are one run.
@@ -914,6 +940,7 @@ impl IluBlock {
     fn factor(&mut self, a: &CsrMatrix, cols32: &[u32], da: &[f64]) -> Result<(), SolveError> {
         let (r0, r1) = (self.r0, self.r1);
         let m = r1 - r0;
+        self.reserve_for(a.n_rows(), a.nnz());
         let offsets = a.row_offsets();
         let base = offsets[r0];
         let nnz = offsets[r1] - base;

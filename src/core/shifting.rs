@@ -54,6 +54,8 @@ pub fn lind_shift(
     let mut gn = [0.0; 2];
     let mut gu = [[0.0; 2]; 2];
     let mut near_surface = free_surface[i];
+    // R = 0 (the default): t = 1 exactly, so ∇C is the plain sum and W is not needed
+    let anti = params.tensile_r != 0.0;
     for &j in nbrs.of(i) {
         let j = j as usize;
         if j == i {
@@ -62,12 +64,14 @@ pub fn lind_shift(
         let r = [xi[0] - pos[j][0], xi[1] - pos[j][1]];
         let (w, f) = kernel.w_and_grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
         let g = [vol[j] * f * r[0], vol[j] * f * r[1]];
-        let q = w / params.w_s;
-        let t = 1.0 + params.tensile_r * (q * q) * (q * q);
         gn[0] += g[0];
         gn[1] += g[1];
-        gc[0] += t * g[0];
-        gc[1] += t * g[1];
+        if anti {
+            let q = w / params.w_s;
+            let t = 1.0 + params.tensile_r * (q * q) * (q * q);
+            gc[0] += t * g[0];
+            gc[1] += t * g[1];
+        }
         if kind[j] == Kind::Fluid {
             if free_surface[j] && !params.surface_along {
                 // no shift next to the surface: the rest of the sums is not needed
@@ -80,6 +84,9 @@ pub fn lind_shift(
                 gu[c][1] += du * g[1];
             }
         }
+    }
+    if !anti {
+        gc = gn;
     }
     let d = params.a_h_dt * ui[0].hypot(ui[1]);
     let mut dr = [-d * gc[0], -d * gc[1]];

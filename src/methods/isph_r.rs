@@ -383,6 +383,11 @@ impl InnerRows for IsphRRows {
             + ctx.alpha[i] * (ctx.rho_ref[i] - ctx.rho_star[i]) * (0.25 * r * r) / (ctx.dt * ctx.dt)
     }
 
+    fn reads_divergence(&self) -> bool {
+        // only ISPH's rows do: the fallback's and the weak rows'
+        self.fallback || self.weak_row_ratio.is_some()
+    }
+
     fn has_fallback(&self) -> bool {
         self.fallback
     }

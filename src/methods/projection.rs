@@ -500,6 +500,12 @@ pub trait InnerRows: Send + Sync {
         ctx.alpha[i] * (ctx.rho_ref[i] - ctx.rho_star[i]) / (ctx.dt * ctx.dt)
     }
 
+    /// Whether `row` or `fallback_row` reads `ctx.div`, the SPH divergence of u*. The step computes the
+    /// divergence only then: ISPH_R's own rows take the velocity term from u* at the circle points instead.
+    fn reads_divergence(&self) -> bool {
+        true
+    }
+
     /// Whether the method has fallback rows: a second set of inner rows that the step's pressure system is
     /// rebuilt with when the system of `row`s does not solve (ISPH_R's `fallback_isph_rows`).
     fn has_fallback(&self) -> bool {
@@ -973,8 +979,9 @@ impl Projection {
         let t2 = Instant::now();
         let p = &sys.particles;
         let fs = &p.free_surface;
-        // divergence (4b) with ρ → ρ0 over all kinds, and α per particle
-        {
+        // divergence (4b) with ρ → ρ0 over all kinds, where the rows read it (they stay 0 otherwise), and
+        // α per particle
+        if self.rows.reads_divergence() {
             let k = sys.kernel;
             let nbrs = &sys.nbrs;
             let u_star = &self.u_star;
@@ -1058,9 +1065,14 @@ impl Projection {
                 // `ilu_blocks`: number the unknowns left to right (ties by particle), so that the blocks of
                 // consecutive unknowns are strips of the fluid with short interfaces
                 let pos = &p.pos;
-                self.unknowns.sort_unstable_by(|&a, &b| {
-                    pos[a as usize][0].total_cmp(&pos[b as usize][0]).then(a.cmp(&b))
-                });
+                // (a total order, ties by particle: the parallel sort gives the same numbering)
+                let by_x =
+                    |a: &u32, b: &u32| pos[*a as usize][0].total_cmp(&pos[*b as usize][0]).then(a.cmp(b));
+                if sys.threads > 1 {
+                    self.unknowns.par_sort_unstable_by(by_x);
+                } else {
+                    self.unknowns.sort_unstable_by(by_x);
+                }
                 for (c, &i) in self.unknowns.iter().enumerate() {
                     self.col_of[i as usize] = c as u32;
                 }
@@ -1353,6 +1365,8 @@ impl Projection {
                 };
             }
             let incl = &self.grad_include;
+            // V_j = m_j/ρ0, as the sums below wrote it
+            let vol = &self.vol;
             let ma =
                 MaGradient { pos: &p.pos, nbrs, include: incl, re: self.params.wall_grad_re_over_h * k.h };
             let beta = self.params.gradient_stabilisation;
@@ -1369,7 +1383,7 @@ impl Projection {
                     let d = [p.pos[j][0] - xi[0], p.pos[j][1] - xi[1]];
                     let rr = (d[0] * d[0] + d[1] * d[1]).sqrt();
                     let f = k.grad_factor(rr);
-                    let v = p.mass[j] / rho0;
+                    let v = vol[j];
                     kk[0] -= v * f * d[0];
                     kk[1] -= v * f * d[1];
                     let w = k.w(rr);
@@ -1413,14 +1427,14 @@ impl Projection {
                     let f = k.grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
                     let w = match form {
                         PressureGradient::SphDifference | PressureGradient::Corrected => {
-                            p.mass[j] / rho0 * (pr[j] - pi) / rho0
+                            vol[j] * (pr[j] - pi) / rho0
                         }
                         _ => p.mass[j] * (pi + pr[j]) / (rho0 * rho0),
                     };
                     a[0] += w * f * r[0];
                     a[1] += w * f * r[1];
                     if form == PressureGradient::Corrected {
-                        let v = -p.mass[j] / rho0 * f;
+                        let v = -vol[j] * f;
                         mm[0] += v * r[0] * r[0];
                         mm[1] += v * r[0] * r[1];
                         mm[2] += v * r[1] * r[1];
@@ -1578,19 +1592,20 @@ fn apply_moves(
     pos_n: &[[f64; 2]],
     vel_n: &[[f64; 2]],
     wall_condition: bool,
-    mv: impl Fn(usize) -> ([f64; 2], [f64; 2]),
+    mv: impl Fn(usize) -> ([f64; 2], [f64; 2]) + Sync,
 ) {
     let min_gap = 0.5 * sys.s;
-    let nbrs = &sys.nbrs;
+    let (nbrs, threads) = (&sys.nbrs, sys.threads);
     let Particles { pos, vel, kind, normal, .. } = &mut sys.particles;
     let (kind, normal) = (&*kind, &*normal);
-    for (i, (x, u)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
+    // each particle reads only its own move and the start-of-step walls: in parallel, the same result
+    let one = |i: usize, x: &mut [f64; 2], u: &mut [f64; 2]| {
         if kind[i] != Kind::Fluid {
-            continue;
+            return;
         }
         let (dr, du) = mv(i);
         if dr == [0.0; 2] && du == [0.0; 2] {
-            continue;
+            return;
         }
         x[0] += dr[0];
         x[1] += dr[1];
@@ -1599,6 +1614,15 @@ fn apply_moves(
         if wall_condition {
             clamp_at_wall(i, nbrs, kind, normal, vel_n, pos_n, min_gap, pos_n[i], x, u);
         }
+    };
+    if threads > 1 {
+        pos.par_iter_mut()
+            .zip(vel.par_iter_mut())
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(i, (x, u))| one(i, x, u));
+    } else {
+        pos.iter_mut().zip(vel.iter_mut()).enumerate().for_each(|(i, (x, u))| one(i, x, u));
     }
 }
 
