@@ -1507,15 +1507,7 @@ impl Projection {
             *u_i = u;
         };
         debug_assert_eq!(pos.len(), n);
-        if threads > 1 {
-            pos.par_iter_mut()
-                .zip(vel.par_iter_mut())
-                .enumerate()
-                .with_min_len(256)
-                .for_each(|(i, (x, u))| one(i, x, u));
-        } else {
-            pos.iter_mut().zip(vel.iter_mut()).enumerate().for_each(|(i, (x, u))| one(i, x, u));
-        }
+        each_position_and_velocity(threads, pos, vel, one);
         if self.params.shifting == Shifting::Lind2012 {
             self.shift_particles(sys, dt);
         }
@@ -1615,6 +1607,16 @@ fn apply_moves(
             clamp_at_wall(i, nbrs, kind, normal, vel_n, pos_n, min_gap, pos_n[i], x, u);
         }
     };
+    each_position_and_velocity(threads, pos, vel, one);
+}
+
+/// `one(i, x_i, u_i)` for every particle, over the rayon pool if `threads` > 1.
+fn each_position_and_velocity(
+    threads: usize,
+    pos: &mut [[f64; 2]],
+    vel: &mut [[f64; 2]],
+    one: impl Fn(usize, &mut [f64; 2], &mut [f64; 2]) + Sync,
+) {
     if threads > 1 {
         pos.par_iter_mut()
             .zip(vel.par_iter_mut())
