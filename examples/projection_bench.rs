@@ -5,7 +5,8 @@
 //! cargo run --release --example projection_bench -- [method=cisph2] [M=7200] [steps=20] [threads=2]
 //! [reps=5]
 //!
-//! Environment: REUSE=k (`preconditioner_reuse_steps`), ILU_BLOCKS=b (`ilu_blocks`), SHIFT=1 (Lind et al.'s
+//! Environment: REUSE=k (`preconditioner_reuse_steps`), ILU_BLOCKS=b (`ilu_blocks`), MILU=ω (`ilu_modified`),
+//! SHIFT=1 (Lind et al.'s
 //! shifting, as in the benchmark files), STAB=θ (ISPH_R's `stabilisation`), EVERY=k (iterations per solve
 //! over each k steps), ORDER (below).
 
@@ -32,6 +33,11 @@ fn ilu_blocks() -> u32 {
     std::env::var("ILU_BLOCKS").ok().map_or(1, |v| v.parse().expect("ILU_BLOCKS: a count"))
 }
 
+/// MILU=ω: the relaxed modified ILU(0) (`ilu_modified`), default 0 (plain ILU(0)).
+fn ilu_modified() -> f64 {
+    std::env::var("MILU").ok().map_or(0.0, |v| v.parse().expect("MILU: a number in [0, 1]"))
+}
+
 fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     let case = DamBreak { params: DamBreakParams { particles: m, top_wall: true, ..Default::default() } };
     let setup = case.setup().unwrap();
@@ -44,6 +50,7 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
         alpha: 0.0,
         preconditioner_reuse_steps: reuse,
         ilu_blocks: blocks,
+        ilu_modified: ilu_modified(),
         // SHIFT=1: Lind et al.'s particle shifting, as in experiments/bench_projection.yaml
         shifting: if std::env::var("SHIFT").is_ok_and(|v| v == "1") {
             isphr::methods::projection::Shifting::Lind2012
@@ -163,6 +170,7 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
             row_scaling: true,
             reuse_preconditioner: false,
             ilu_blocks: ilu_blocks(),
+            ilu_modified: ilu_modified(),
         };
         let mut best = f64::INFINITY;
         let mut info = None;
@@ -348,6 +356,7 @@ fn reorder_trial(
         row_scaling: true,
         reuse_preconditioner: false,
         ilu_blocks: ilu_blocks(),
+        ilu_modified: ilu_modified(),
     };
     for (name, m, rhs, guess) in [("as run", a, b, x0), (order, &pa, &pb[..], &px0[..])] {
         let mut x = guess.to_vec();

@@ -7,9 +7,10 @@ case:
   name: dam_break
   params: {particles: 7200, top_wall: true}
 # shifting, θ = 2 and the collision model at 1.0 s, as in experiments/table1.yaml (without the collision
-# model it stops after the impact, t~ ≈ 1.6), and ilu_blocks: 2 as in bench_projection.yaml
+# model it stops after the impact, t~ ≈ 1.6), and ilu_blocks: 2 and ilu_modified: 0.8 as in
+# bench_projection.yaml
 methods:
-  - {name: isph_r, params: {alpha: 0.0, shifting: lind2012, stabilisation: 2.0, ilu_blocks: 2, collision_distance: 1.0}}
+  - {name: isph_r, params: {alpha: 0.0, shifting: lind2012, stabilisation: 2.0, ilu_blocks: 2, ilu_modified: 0.8, collision_distance: 1.0}}
 t_end: 4.0
 outputs:
   interval: 0.008   # every step

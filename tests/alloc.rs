@@ -132,8 +132,13 @@ fn steps_on_threads_allocate_nothing(
 fn steps_on_two_threads_allocate_nothing() {
     // the Table-1 configurations (experiments/table1.yaml) on the closed dam break, on two threads
     let case = DamBreak { params: DamBreakParams { particles: 800, top_wall: true, ..Default::default() } };
-    let projection =
-        ProjectionParams { alpha: 0.0, shifting: Shifting::Lind2012, ilu_blocks: 2, ..Default::default() };
+    let projection = ProjectionParams {
+        alpha: 0.0,
+        shifting: Shifting::Lind2012,
+        ilu_blocks: 2,
+        ilu_modified: 0.8,
+        ..Default::default()
+    };
     steps_on_threads_allocate_nothing(&mut Projection::cisph2(projection), &case, 2, 0.002, 30, 60);
     let params = IsphRParams {
         projection: ProjectionParams { collision_distance: 1.0, ..projection },

@@ -75,6 +75,26 @@ fn hydrostatic_single_solve_with_ilu_in_blocks() {
     assert!(diff <= 1e-8 * p_bottom, "largest difference {diff:e} Pa against {p_bottom:e} Pa");
 }
 
+/// `ilu_modified`: BiCGSTAB with MILU(ω) in place of ILU(0) solves the hydrostatic system (CISPH2) to the
+/// same tolerance, in one block and in two: the same unknowns and every pressure within the solver
+/// tolerance of the ILU(0) solve (rtol 1e-10 relative to ‖B‖).
+#[test]
+fn hydrostatic_single_solve_with_modified_ilu() {
+    let (_, unknowns_0, p_0) = hydrostatic_solve("cisph2", "solver: bicgstab_ilu0");
+    let p_bottom = p_0.iter().fold(0.0f64, |m, &p| m.max(p.abs()));
+    for extra in ["ilu_modified: 0.8", "ilu_modified: 1.0", "ilu_modified: 0.8, ilu_blocks: 2"] {
+        let (err, unknowns, p) = hydrostatic_solve("cisph2", &format!("solver: bicgstab_ilu0, {extra}"));
+        let diff = p_0.iter().zip(&p).map(|(a, b)| (a - b).abs()).fold(0.0f64, f64::max);
+        eprintln!(
+            "hydrostatic single solve cisph2, {extra}: {err:.3e}, {:.3e} of p_bottom from ILU(0)",
+            diff / p_bottom
+        );
+        assert_eq!(unknowns, unknowns_0);
+        assert!(err < 1e-8, "{extra}: {err}");
+        assert!(diff <= 1e-8 * p_bottom, "{extra}: largest difference {diff:e} Pa against {p_bottom:e} Pa");
+    }
+}
+
 /// §14.3: with α = 0, rows exact for linear p (CISPH2's corrected Laplacian, Ma's wall rows) and p = 0 on
 /// the flat surface row admit the hydrostatic solution exactly; ISPH (20a) and CISPH1 (kernel gradient)
 /// are not exact for linear fields on truncated supports (surface, walls), so they are only reported and

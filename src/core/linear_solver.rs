@@ -361,6 +361,10 @@ pub struct SolverParams {
     /// and applied in parallel when the solver is parallel, and the result does not depend on the thread
     /// count; more blocks is a weaker preconditioner (more iterations). 1 is plain ILU(0). Default 1.
     pub ilu_blocks: u32,
+    /// BiCGSTAB with ILU(0): the relaxed modified ILU(0), MILU(ω) (Saad 2003, §10.3.5). The fill that ILU(0)
+    /// drops from row i (within its block) is added, times ω, to u_ii; at ω = 1 every row sum of LU is that
+    /// of DA (within the block), so M·1 = DA·1. In [0, 1]; 0 is plain ILU(0), bit for bit. Default 0.
+    pub ilu_modified: f64,
 }
 
 impl Default for SolverParams {
@@ -372,6 +376,7 @@ impl Default for SolverParams {
             row_scaling: true,
             reuse_preconditioner: false,
             ilu_blocks: 1,
+            ilu_modified: 0.0,
         }
     }
 }
@@ -511,7 +516,8 @@ pub struct LinearSolver {
     krylov: Krylov,
     factors: PreconditionerFactors,
     /// Kind, size and ILU(0) block count of the preconditioner in `factors`, if one was built.
-    factored: Option<(Preconditioner, usize, u32)>,
+    /// What the kept factors are: preconditioner, size, ILU(0) blocks, bits of MILU's ω.
+    factored: Option<(Preconditioner, usize, u32, u64)>,
     /// Preconditioners built so far (reused ones not counted).
     preconditioner_builds: u64,
     lu: SparseLuCache,
@@ -547,9 +553,9 @@ impl LinearSolver {
             best[0] = best[0].min(t.elapsed().as_secs_f64());
             let t = std::time::Instant::now();
             self.factors
-                .factor(a, &self.cols, &self.scaling.values, Preconditioner::Ilu0, 1, false)
+                .factor(a, &self.cols, &self.scaling.values, Preconditioner::Ilu0, 1, 0.0, false)
                 .expect("ilu(0)");
-            self.factored = Some((Preconditioner::Ilu0, n, 1));
+            self.factored = Some((Preconditioner::Ilu0, n, 1, 0));
             best[1] = best[1].min(t.elapsed().as_secs_f64());
             let t = std::time::Instant::now();
             self.factors.apply(Preconditioner::Ilu0, &self.krylov.r, &mut self.krylov.p_hat, false);
@@ -619,12 +625,22 @@ impl LinearSolver {
             SolverKind::SparseLu => self.sparse_lu_solves(a, b, x, tol, params.max_iters)?,
             SolverKind::Bicgstab { preconditioner } => {
                 let blocks = params.ilu_blocks.max(1);
-                let key = Some((preconditioner, n, blocks));
+                let omega = params.ilu_modified;
+                assert!((0.0..=1.0).contains(&omega), "ilu_modified must be in [0, 1], not {omega}");
+                let key = Some((preconditioner, n, blocks, omega.to_bits()));
                 let keep = params.reuse_preconditioner && self.factored == key;
                 if !keep {
                     self.factored = None;
                     let (values, par) = (&self.scaling.values, self.parallel);
-                    self.factors.factor(a, &self.cols, values, preconditioner, blocks as usize, par)?;
+                    self.factors.factor(
+                        a,
+                        &self.cols,
+                        values,
+                        preconditioner,
+                        blocks as usize,
+                        omega,
+                        par,
+                    )?;
                     self.factored = key;
                     self.preconditioner_builds += 1;
                 }
@@ -792,7 +808,9 @@ impl Krylov {
 
 impl PreconditionerFactors {
     /// Builds M from the scaled values `da` (CSR order of `a`); ILU(0) in `blocks` diagonal blocks of rows
-    /// (as many stored entries each as the rows allow), factored in parallel if `parallel`.
+    /// (as many stored entries each as the rows allow), MILU(ω) if `omega` > 0, factored in parallel if
+    /// `parallel`.
+    #[allow(clippy::too_many_arguments)]
     fn factor(
         &mut self,
         a: &CsrMatrix,
@@ -800,6 +818,7 @@ impl PreconditionerFactors {
         da: &[f64],
         kind: Preconditioner,
         blocks: usize,
+        omega: f64,
         parallel: bool,
     ) -> Result<(), SolveError> {
         let n = a.n_rows();
@@ -840,7 +859,7 @@ impl PreconditionerFactors {
                     r0 = r1;
                 }
                 self.ilu_blocks = blocks;
-                factor_blocks(&mut self.ilu[..blocks], a, cols32, da, parallel)
+                factor_blocks(&mut self.ilu[..blocks], a, cols32, da, omega, parallel)
             }
         }
     }
@@ -864,21 +883,22 @@ fn factor_blocks(
     a: &CsrMatrix,
     cols32: &[u32],
     da: &[f64],
+    omega: f64,
     parallel: bool,
 ) -> Result<(), SolveError> {
     if blocks.len() == 1 {
-        return blocks[0].factor(a, cols32, da);
+        return blocks[0].factor(a, cols32, da, omega);
     }
     let (left, right) = blocks.split_at_mut(blocks.len() / 2);
     if parallel {
         let (l, r) = rayon::join(
-            || factor_blocks(left, a, cols32, da, true),
-            || factor_blocks(right, a, cols32, da, true),
+            || factor_blocks(left, a, cols32, da, omega, true),
+            || factor_blocks(right, a, cols32, da, omega, true),
         );
         l.and(r)
     } else {
-        factor_blocks(left, a, cols32, da, false)?;
-        factor_blocks(right, a, cols32, da, false)
+        factor_blocks(left, a, cols32, da, omega, false)?;
+        factor_blocks(right, a, cols32, da, omega, false)
     }
 }
 
@@ -936,8 +956,9 @@ impl IluBlock {
     ///
     /// `position_of_col` points every column c outside row i at one of 8 spare slots past the last entry
     /// (nnz + c mod 8), so the update runs without a branch and consecutive misses rarely wait on each
-    /// other's store; the spare slots are never read.
-    fn factor(&mut self, a: &CsrMatrix, cols32: &[u32], da: &[f64]) -> Result<(), SolveError> {
+    /// other's store. Plain ILU(0) (`omega` = 0) never reads the spare slots; MILU(ω) sums them after each
+    /// row (slot 0 to 7: the fill row i dropped), adds ω times the sum to u_ii and zeroes them.
+    fn factor(&mut self, a: &CsrMatrix, cols32: &[u32], da: &[f64], omega: f64) -> Result<(), SolveError> {
         let (r0, r1) = (self.r0, self.r1);
         let m = r1 - r0;
         self.reserve_for(a.n_rows(), a.nnz());
@@ -986,6 +1007,14 @@ impl IluBlock {
             for k in row {
                 let lc = cols[k] - r0_32;
                 pos[lc as usize] = spare(lc);
+            }
+            if omega != 0.0 {
+                let mut dropped = 0.0;
+                for v in &mut lu[nnz..nnz + 8] {
+                    dropped += *v;
+                    *v = 0.0;
+                }
+                lu[diag[li] as usize] += omega * dropped;
             }
             let u_ii = lu[diag[li] as usize];
             if u_ii == 0.0 || !u_ii.is_finite() {
@@ -1814,6 +1843,70 @@ mod tests {
         assert!(info.iterations <= solutions[0].0, "{info:?} against {} iterations", solutions[0].0);
     }
 
+    /// The 5-point Laplacian on a g × g grid with the Dirichlet rows folded in (4 on the diagonal, −1 to
+    /// each grid neighbour), each row multiplied by 10^U(−2, 2) so that the row scaling acts.
+    fn grid_laplacian(g: usize, rng: &mut SplitMix64) -> CsrMatrix {
+        let mut a = CsrMatrix::new(g * g);
+        for i in 0..g * g {
+            let (x, y) = (i % g, i / g);
+            let f = 10f64.powf(rng.range(-2.0, 2.0));
+            let mut row = vec![(i, 4.0 * f)];
+            for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                if (0..g as i64).contains(&nx) && (0..g as i64).contains(&ny) {
+                    row.push((ny as usize * g + nx as usize, -f));
+                }
+            }
+            a.push_row(row);
+        }
+        a
+    }
+
+    /// `ilu_modified`: at ω = 1 MILU(0) keeps every row sum, (LU)·1 = DA·1 (Saad 2003, §10.3.5), so on
+    /// b = A·1 from x = 0 the first preconditioned direction is 1 itself and BiCGSTAB stops after one
+    /// iteration with x = 1, which plain ILU(0) does not; relaxed (ω = 0.8) it meets the tolerance, agrees
+    /// with LU and, on this M-matrix, needs fewer iterations than ILU(0), in one block or two.
+    #[test]
+    fn modified_ilu0_keeps_row_sums_and_converges() {
+        let mut rng = SplitMix64(23);
+        let a = grid_laplacian(40, &mut rng);
+        let n = a.n_rows();
+        let ones = vec![1.0; n];
+        let b = mul(&a, &ones);
+        let mut solver = LinearSolver::new();
+        let with = |omega: f64, blocks: u32| SolverParams {
+            rtol: 1e-10,
+            ilu_modified: omega,
+            ilu_blocks: blocks,
+            ..params(ILU0)
+        };
+        let mut x = vec![0.0; n];
+        let info = solver.solve(&a, &b, &mut x, &with(1.0, 1)).unwrap();
+        assert_eq!(info.iterations, 1, "{info:?}");
+        assert!(max_abs_diff(&x, &ones) <= 1e-10, "{}", max_abs_diff(&x, &ones));
+        let mut x = vec![0.0; n];
+        let plain = solver.solve(&a, &b, &mut x, &with(0.0, 1)).unwrap();
+        assert!(plain.iterations > 1, "{plain:?}");
+
+        let b = random_vector(n, &mut rng);
+        let mut x_lu = vec![0.0; n];
+        solver
+            .solve(&a, &b, &mut x_lu, &SolverParams { rtol: 1e-10, ..params(SolverKind::SparseLu) })
+            .unwrap();
+        for blocks in [1, 2] {
+            let mut its = [0; 2];
+            for (slot, omega) in [0.0, 0.8].into_iter().enumerate() {
+                let mut x = vec![0.0; n];
+                let info = solver.solve(&a, &b, &mut x, &with(omega, blocks)).unwrap();
+                assert!(info.scaled_rel_residual <= 1e-10, "{info:?}");
+                // both meet rtol = 1e-10 on DA x = D b; the solutions are O(1), so they agree far below 1e-6
+                assert!(max_abs_diff(&x, &x_lu) <= 1e-6 * max_abs(&x_lu), "ω {omega}, {blocks} blocks");
+                its[slot] = info.iterations;
+            }
+            assert!(its[1] < its[0], "{blocks} blocks: ILU(0) {} against MILU(0.8) {}", its[0], its[1]);
+        }
+    }
+
     #[test]
     fn a_kept_preconditioner_meets_the_tolerance_and_is_rebuilt_when_the_size_changes() {
         let mut rng = SplitMix64(17);
@@ -2127,7 +2220,7 @@ mod tests {
         println!("sparse lu: symbolic + numeric {first:.1} ms, numeric alone {numeric:.1} ms");
         let start = Instant::now();
         let cols: Vec<u32> = a.col_indices().iter().map(|&c| c as u32).collect();
-        solver.factors.factor(a, &cols, &solver.scaling.values, Preconditioner::Ilu0, 1, false).unwrap();
+        solver.factors.factor(a, &cols, &solver.scaling.values, Preconditioner::Ilu0, 1, 0.0, false).unwrap();
         println!("ilu(0) factorisation: {:.1} ms", ms(start));
         solver.krylov.resize(n);
         let start = Instant::now();

@@ -208,8 +208,9 @@ impl Mls {
     }
 
     /// [`Self::shapes_batch`] for eight points, in the vector build `simd` where it has its own kernel: the
-    /// linear basis with the quartic weight (the paper's fit) runs in AVX-512 registers
-    /// (`batch_linear_quartic_avx512`), every other setting and build takes the lane loops. Both do the same
+    /// linear basis with the quartic weight (the paper's fit) runs in AVX-512 or AVX2 registers
+    /// (`batch_linear_quartic_avx512`, `batch_linear_quartic_avx2`), every other setting and the portable
+    /// build take the lane loops. Both do the same
     /// operations in the same order in each lane, so the values are bit-identical.
     #[inline(always)]
     pub fn shapes_batch8<'a>(
@@ -231,6 +232,17 @@ impl Mls {
             assert!(phi.len() >= candidates.len());
             // SAFETY: the processor has AVX-512F (checked just above)
             return unsafe { self.batch_linear_quartic_avx512(xs, ys, pos, candidates, phi) };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if simd == Simd::Avx2
+            && self.basis == MlsBasis::Linear
+            && self.weight == MlsWeight::Quartic
+            && simd.available()
+        {
+            assert!(candidates.len() <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
+            assert!(phi.len() >= candidates.len());
+            // SAFETY: the processor has AVX2 and FMA (checked just above)
+            return unsafe { self.batch_linear_quartic_avx2(xs, ys, pos, candidates, phi) };
         }
         let _ = simd;
         self.shapes_batch(xs, ys, pos, candidates, phi)
@@ -341,6 +353,133 @@ impl Mls {
         (fits, fits_phi)
     }
 
+    /// `batch_linear_quartic_avx512` in AVX2 registers: the eight points as two halves of four, each half
+    /// one pass over the candidates (so the six moment sums, the count and Σw of a half stay in registers),
+    /// with the same operations in the same order in each lane. The three selections of the weight are one
+    /// mask (`and` of the three compares: +0 where any fails, as `maskz_mov` gives), and Φ picks w·c·P or
+    /// w/Σw per lane by the sign of an all-ones mask.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::needless_range_loop)]
+    unsafe fn batch_linear_quartic_avx2<'a>(
+        &self,
+        xs: &[f64; 8],
+        ys: &[f64; 8],
+        pos: &[[f64; 2]],
+        candidates: &[u32],
+        phi: &'a mut [MaybeUninit<[f64; 8]>],
+    ) -> ([MlsFit; 8], &'a [[f64; 8]]) {
+        use std::arch::x86_64::*;
+        const P: usize = 8;
+        const H: usize = 4;
+        let m = candidates.len();
+        // SAFETY: __m256d and [f64; 4] have the same size, and every bit pattern is valid for both
+        let store = |v: __m256d| -> [f64; H] { unsafe { std::mem::transmute::<__m256d, [f64; H]>(v) } };
+        let rw = _mm256_set1_pd(self.rw);
+        let cut2 = _mm256_set1_pd(self.rw * self.rw * (1.0 + 1e-9));
+        let (zero, one) = (_mm256_setzero_pd(), _mm256_set1_pd(1.0));
+        let (six, eight, three) = (_mm256_set1_pd(6.0), _mm256_set1_pd(8.0), _mm256_set1_pd(3.0));
+        let mut a = [[[0.0; P]; 3]; 3];
+        let (mut count, mut wsum) = ([0.0; P], [0.0; P]);
+        // each candidate's weight and bases at the four points of each half, for the second pass
+        let mut kw = [[const { MaybeUninit::<__m256d>::uninit() }; BATCH_CANDIDATES_MAX]; 2];
+        let mut kx = [[const { MaybeUninit::<__m256d>::uninit() }; BATCH_CANDIDATES_MAX]; 2];
+        let mut kz = [[const { MaybeUninit::<__m256d>::uninit() }; BATCH_CANDIDATES_MAX]; 2];
+        for h in 0..2 {
+            let xv = _mm256_loadu_pd(xs.as_ptr().add(H * h));
+            let yv = _mm256_loadu_pd(ys.as_ptr().add(H * h));
+            let (mut a00, mut a01, mut a02, mut a11, mut a12, mut a22) = (zero, zero, zero, zero, zero, zero);
+            let (mut cnt, mut ws) = (zero, zero);
+            for (k, &j) in candidates.iter().enumerate() {
+                let q = pos[j as usize];
+                let dx = _mm256_sub_pd(_mm256_set1_pd(q[0]), xv);
+                let dy = _mm256_sub_pd(_mm256_set1_pd(q[1]), yv);
+                let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+                let qq = _mm256_div_pd(_mm256_sqrt_pd(d2), rw);
+                let q2 = _mm256_mul_pd(qq, qq);
+                // 1 − 6q² + 8q²·q − 3q²·q², left to right
+                let poly = _mm256_sub_pd(
+                    _mm256_add_pd(
+                        _mm256_sub_pd(one, _mm256_mul_pd(six, q2)),
+                        _mm256_mul_pd(_mm256_mul_pd(eight, q2), qq),
+                    ),
+                    _mm256_mul_pd(_mm256_mul_pd(three, q2), q2),
+                );
+                // w = poly where q < 1, poly > 0 and d² ≤ cut² (ordered compares: a NaN lane gets 0, as there)
+                let supported = _mm256_and_pd(
+                    _mm256_and_pd(
+                        _mm256_cmp_pd::<_CMP_LT_OQ>(qq, one),
+                        _mm256_cmp_pd::<_CMP_GT_OQ>(poly, zero),
+                    ),
+                    _mm256_cmp_pd::<_CMP_LE_OQ>(d2, cut2),
+                );
+                let w = _mm256_and_pd(supported, poly);
+                let bx = _mm256_div_pd(dx, rw);
+                let bz = _mm256_div_pd(dy, rw);
+                cnt = _mm256_add_pd(cnt, _mm256_and_pd(supported, one));
+                ws = _mm256_add_pd(ws, w);
+                a00 = _mm256_add_pd(a00, w);
+                a01 = _mm256_add_pd(a01, _mm256_mul_pd(w, bx));
+                a02 = _mm256_add_pd(a02, _mm256_mul_pd(w, bz));
+                let w1 = _mm256_mul_pd(w, bx);
+                a11 = _mm256_add_pd(a11, _mm256_mul_pd(w1, bx));
+                a12 = _mm256_add_pd(a12, _mm256_mul_pd(w1, bz));
+                let w2 = _mm256_mul_pd(w, bz);
+                a22 = _mm256_add_pd(a22, _mm256_mul_pd(w2, bz));
+                kw[h][k].write(w);
+                kx[h][k].write(bx);
+                kz[h][k].write(bz);
+            }
+            let put = |dst: &mut [f64; P], v: __m256d| dst[H * h..H * h + H].copy_from_slice(&store(v));
+            put(&mut a[0][0], a00);
+            put(&mut a[0][1], a01);
+            put(&mut a[0][2], a02);
+            put(&mut a[1][1], a11);
+            put(&mut a[1][2], a12);
+            put(&mut a[2][2], a22);
+            put(&mut count, cnt);
+            put(&mut wsum, ws);
+        }
+        let (coef, ok) = cholesky_solve_e1_lanes::<3, P>(&a);
+        let mut fits = [MlsFit::Empty; P];
+        // all ones (negative) in a full lane, +0 elsewhere: the sign `blendv` reads
+        let mut full = [0.0; P];
+        let mut inv = [0.0; P];
+        for p in 0..P {
+            if count[p] == 0.0 {
+                continue;
+            }
+            if count[p] > 3.0 && ok[p] {
+                full[p] = f64::from_bits(u64::MAX);
+                fits[p] = MlsFit::Full;
+                continue;
+            }
+            inv[p] = 1.0 / wsum[p];
+            fits[p] = MlsFit::Shepard;
+        }
+        let mut lanes = [[zero; 5]; 2];
+        for h in 0..2 {
+            let ld = |v: &[f64; P]| _mm256_loadu_pd(v.as_ptr().add(H * h));
+            let c0 = _mm256_add_pd(zero, _mm256_mul_pd(ld(&coef[0]), one));
+            lanes[h] = [ld(&full), ld(&inv), c0, ld(&coef[1]), ld(&coef[2])];
+        }
+        for k in 0..m {
+            let mut v = [zero; 2];
+            for h in 0..2 {
+                let [fullm, inv, c0, c1, c2] = lanes[h];
+                // SAFETY: the first `m` entries of both halves were written in the loop above
+                let (w, bx, bz) = (kw[h][k].assume_init(), kx[h][k].assume_init(), kz[h][k].assume_init());
+                let cp = _mm256_add_pd(_mm256_add_pd(c0, _mm256_mul_pd(c1, bx)), _mm256_mul_pd(c2, bz));
+                v[h] = _mm256_blendv_pd(_mm256_mul_pd(w, inv), _mm256_mul_pd(w, cp), fullm);
+            }
+            // SAFETY: [__m256d; 2] and [f64; 8] have the same size, and every bit pattern is valid for both
+            phi[k].write(std::mem::transmute::<[__m256d; 2], [f64; P]>(v));
+        }
+        // SAFETY: the first `m` rows were written just above
+        let fits_phi = unsafe { std::slice::from_raw_parts(phi.as_ptr().cast(), m) };
+        (fits, fits_phi)
+    }
+
     /// At one point x, from one pass over the candidates: the stabilisation fit (the quadratic fit with
     /// `self`'s weight and r_w if it is full, else the linear one if full, else none) into `stab`, and the fit
     /// of `self` itself (Shepard fallback) into `own`, one value per candidate (0 outside the support;
@@ -401,7 +540,8 @@ impl Mls {
 
     /// [`Self::centre_shapes`] in the vector build `simd`: with AVX-512 the 21 moment sums run in three
     /// registers (each candidate's w·P_r·P_c added in candidate order, as there) and the shape functions
-    /// eight candidates at a time; every other build takes the scalar loop. Bit-identical.
+    /// eight candidates at a time; with AVX2 as rows of four lanes (`centre_shapes_avx2`); the portable
+    /// build takes the scalar loop. Bit-identical.
     #[inline(always)]
     pub fn centre_shapes_in(
         &self,
@@ -419,6 +559,14 @@ impl Mls {
             assert!(stab.len() >= m && own.len() >= m);
             // SAFETY: the processor has AVX-512F (checked just above)
             return unsafe { self.centre_shapes_avx512(x, pos, candidates, stab, own) };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if simd == Simd::Avx2 && simd.available() {
+            let m = candidates.len();
+            assert!(m <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
+            assert!(stab.len() >= m && own.len() >= m);
+            // SAFETY: the processor has AVX2 and FMA (checked just above)
+            return unsafe { self.centre_shapes_avx2(x, pos, candidates, stab, own) };
         }
         let _ = simd;
         self.centre_shapes(x, pos, candidates, stab, own)
@@ -548,6 +696,104 @@ impl Mls {
                     out[k..k + n].copy_from_slice(&v[..n]);
                 }
                 k += 8;
+            }
+        };
+        self.centre_fits_from(&coef6, &coef3, count, wsum, &kw[..m], stab, own, shapes)
+    }
+
+    /// [`Self::centre_shapes`] in AVX2 registers: each candidate's moments as rows, a[r][c] += (w·P_r)·P_c
+    /// for the four lanes c = 0..3 (rows 0–3) and c = 4, 5 (every row; the lanes c < r and the two padding
+    /// lanes are summed and never read), in candidate order as `add_moment` adds them; the shape functions
+    /// four candidates at a time. Bit-identical.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::needless_range_loop)]
+    unsafe fn centre_shapes_avx2(
+        &self,
+        x: [f64; 2],
+        pos: &[[f64; 2]],
+        candidates: &[u32],
+        stab: &mut [f64],
+        own: &mut [f64],
+    ) -> (bool, MlsFit) {
+        use std::arch::x86_64::*;
+        const Q: usize = 6;
+        let m = candidates.len();
+        let zero = _mm256_setzero_pd();
+        let mut lo = [zero; 4];
+        let mut hi = [zero; Q];
+        let mut count = 0usize;
+        let mut wsum = 0.0;
+        // weights (0: unsupported) and bases, one array per basis term, zeroed up to the multiple of 4 at or
+        // above m (the shapes read four at a time) and left uninitialised past it
+        let m4 = m.div_ceil(4) * 4;
+        let mut kw_buf = [const { MaybeUninit::<f64>::uninit() }; BATCH_CANDIDATES_MAX];
+        let mut kb_buf = [[const { MaybeUninit::<f64>::uninit() }; BATCH_CANDIDATES_MAX]; Q];
+        // SAFETY: m4 ≤ BATCH_CANDIDATES_MAX (a multiple of 4) entries of each array; all-zero bytes are +0.0
+        unsafe {
+            std::ptr::write_bytes(kw_buf.as_mut_ptr(), 0, m4);
+            for b in &mut kb_buf {
+                std::ptr::write_bytes(b.as_mut_ptr(), 0, m4);
+            }
+        }
+        // SAFETY: the first m4 entries of each array were just written; nothing reads past them
+        let kw: &mut [f64] = unsafe { std::slice::from_raw_parts_mut(kw_buf.as_mut_ptr().cast(), m4) };
+        let kb: [&mut [f64]; Q] = kb_buf.each_mut().map(|b| {
+            // SAFETY: as for `kw`
+            unsafe { std::slice::from_raw_parts_mut(b.as_mut_ptr().cast::<f64>(), m4) }
+        });
+        for (k, &j) in candidates.iter().enumerate() {
+            if let Some((w, p)) = self.weighted_basis::<Q>(x, pos[j as usize]) {
+                count += 1;
+                wsum += w;
+                let plo = _mm256_setr_pd(p[0], p[1], p[2], p[3]);
+                let phi = _mm256_setr_pd(p[4], p[5], 0.0, 0.0);
+                for r in 0..Q {
+                    let wp = _mm256_set1_pd(w * p[r]);
+                    if r < 4 {
+                        lo[r] = _mm256_add_pd(lo[r], _mm256_mul_pd(wp, plo));
+                    }
+                    hi[r] = _mm256_add_pd(hi[r], _mm256_mul_pd(wp, phi));
+                }
+                kw[k] = w;
+                for r in 0..Q {
+                    kb[r][k] = p[r];
+                }
+            }
+        }
+        // SAFETY: __m256d and [f64; 4] have the same size, and every bit pattern is valid for both
+        let flat = |v: __m256d| unsafe { std::mem::transmute::<__m256d, [f64; 4]>(v) };
+        let mut a = [[0.0; Q]; Q];
+        for r in 0..Q {
+            let h = flat(hi[r]);
+            if r < 4 {
+                let l = flat(lo[r]);
+                a[r][r..4].copy_from_slice(&l[r..4]);
+            }
+            let c0 = r.max(4);
+            a[r][c0..Q].copy_from_slice(&h[c0 - 4..Q - 4]);
+        }
+        let block3: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| a[r][c]));
+        let coef6 = if count > 6 { cholesky_solve_e1(&a) } else { None };
+        let coef3 = if count > 3 { cholesky_solve_e1(&block3) } else { None };
+        // Φ_k = w_k · Σ_r c_r P_r (summed from 0 in r order), or 0 where unsupported, four candidates at a time
+        let shapes = |coef: &[f64], out: &mut [f64]| {
+            let mut k = 0;
+            while k < m {
+                // SAFETY: the slices hold m4 ≥ k + 4 entries
+                unsafe {
+                    let w = _mm256_loadu_pd(kw.as_ptr().add(k));
+                    let mut cp = zero;
+                    for r in 0..coef.len() {
+                        let b = _mm256_loadu_pd(kb[r].as_ptr().add(k));
+                        cp = _mm256_add_pd(cp, _mm256_mul_pd(_mm256_set1_pd(coef[r]), b));
+                    }
+                    let supported = _mm256_cmp_pd::<_CMP_GT_OQ>(w, zero);
+                    let v = flat(_mm256_and_pd(supported, _mm256_mul_pd(w, cp)));
+                    let n = (m - k).min(4);
+                    out[k..k + n].copy_from_slice(&v[..n]);
+                }
+                k += 4;
             }
         };
         self.centre_fits_from(&coef6, &coef3, count, wsum, &kw[..m], stab, own, shapes)

@@ -278,6 +278,12 @@ pub struct ProjectionParams {
     /// the result does not depend on the thread count. A weaker preconditioner, so more iterations for less
     /// time per iteration (docs/experiments.md, "Speed of the projection step"). 0 acts as 1.
     pub ilu_blocks: u32,
+    /// BiCGSTAB + ILU(0): the relaxed modified ILU(0), MILU(ω), in [0, 1]: the fill that ILU(0) drops from
+    /// a row is added, times ω, to its diagonal (at ω = 1 the row sums of LU are those of the matrix);
+    /// 0 is plain ILU(0) [C]. The tolerance met is the same; only iterations and time change
+    /// (docs/experiments.md, "Speed of the projection step").
+    #[serde(deserialize_with = "de_unit_interval")]
+    pub ilu_modified: f64,
     /// Relative (row-scaled) residual tolerance, 1e-10 [C]. The tolerance is relative to ‖B‖, which the
     /// hydrostatic part dominates, and BiCGSTAB starts from the last pressure: at 1e-8 it returns after 0–1
     /// iterations while perturbations below that level grow unchecked (still tank, CISPH2 with Ma's
@@ -396,6 +402,7 @@ impl Default for ProjectionParams {
             lu_max_unknowns: 10_000,
             preconditioner_reuse_steps: 1,
             ilu_blocks: 1,
+            ilu_modified: 0.0,
             wall_min_normal_moment: 0.0,
             rtol: 1e-10,
             max_iters: 1000,
@@ -1214,6 +1221,7 @@ impl Projection {
             row_scaling: self.params.row_scaling,
             reuse_preconditioner: reuse,
             ilu_blocks: self.params.ilu_blocks,
+            ilu_modified: self.params.ilu_modified,
         };
         self.solver.set_parallel(sys.threads > 1);
         let lu_before = self.fallbacks;
