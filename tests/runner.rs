@@ -355,6 +355,19 @@ fn plotting_reads_stored_results_and_runs_no_solver() {
     for f in &files {
         assert!(f.exists());
     }
+    assert!(String::from_utf8_lossy(&o.stdout).contains(&files[0].display().to_string()));
+    // `-q`: the same figures, nothing printed; `merge -q` likewise
+    for f in &files {
+        fs::remove_file(f).unwrap();
+    }
+    let o = Command::new(bin()).args(["plot", "-q"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.stdout.is_empty(), "{}", String::from_utf8_lossy(&o.stdout));
+    for f in &files {
+        assert!(f.exists());
+    }
+    let o = Command::new(bin()).args(["merge", "-q"]).arg(&out).output().unwrap();
+    assert!(o.status.success() && o.stdout.is_empty(), "{}", String::from_utf8_lossy(&o.stdout));
     // status lists both jobs as done
     let o = Command::new(bin()).arg("status").arg(&out).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).contains("2 done, 0 failed, 0 pending of 2 jobs"));

@@ -37,6 +37,9 @@ pub enum Command {
     Plot {
         /// Results directory (or a file inside it, e.g. its summary.parquet).
         results: PathBuf,
+        /// Print nothing but errors (no list of the files written, no tables).
+        #[arg(long, short = 'q')]
+        quiet: bool,
     },
     /// Show done / failed / pending for each job of a results directory.
     Status {
@@ -51,6 +54,9 @@ pub enum Command {
         /// metric was added or changed; no solver runs), rewriting each job.json atomically.
         #[arg(long)]
         metrics: bool,
+        /// Print nothing but errors and warnings.
+        #[arg(long, short = 'q')]
+        quiet: bool,
     },
     /// Run the sweep on SLURM: write an sbatch job array (one task per shard, each running
     /// `isphr-batch run --shard I/N`) and a dependent job that merges the summary and draws the

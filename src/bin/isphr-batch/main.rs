@@ -42,9 +42,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Some(Command::Run { file, opts }) => run(&file, &opts),
         Some(Command::Plan { file }) => plan(&file),
-        Some(Command::Plot { results }) => plot(&results),
+        Some(Command::Plot { results, quiet }) => plot(&results, quiet),
         Some(Command::Status { results }) => status(&results),
-        Some(Command::Merge { results, metrics }) => merge(&results, metrics),
+        Some(Command::Merge { results, metrics, quiet }) => merge(&results, metrics, quiet),
         Some(Command::Slurm { file, opts }) => slurm_cmd(&file, &opts),
         None => match cli.file {
             Some(file) => run(&file, &cli.run),
@@ -156,10 +156,13 @@ fn results_dir(path: &Path) -> Result<(PathBuf, spec::Experiment)> {
     Ok((dir, exp))
 }
 
-fn plot(path: &Path) -> Result<ExitCode> {
+fn plot(path: &Path, quiet: bool) -> Result<ExitCode> {
     let (dir, exp) = results_dir(path)?;
     let records = figures::records_from_summary(&dir)?;
     let files = figures::render_all(&exp.figures, &records, &dir)?;
+    if quiet {
+        return Ok(ExitCode::SUCCESS);
+    }
     for f in &files {
         say!("{}", f.display());
     }
@@ -170,17 +173,19 @@ fn plot(path: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn merge(path: &Path, metrics: bool) -> Result<ExitCode> {
+fn merge(path: &Path, metrics: bool, quiet: bool) -> Result<ExitCode> {
     let (dir, exp) = results_dir(path)?;
     if metrics {
         let r = runner::recompute_metrics(&dir)?;
-        say!("{}: metrics recomputed for {} jobs from their series", dir.display(), r.updated);
+        if !quiet {
+            say!("{}: metrics recomputed for {} jobs from their series", dir.display(), r.updated);
+        }
         for why in &r.skipped {
             eprintln!("isphr-batch: skipped {why}");
         }
     }
     let adopted = runner::adopt_older_results(&exp, &dir)?;
-    if !adopted.is_empty() {
+    if !adopted.is_empty() && !quiet {
         say!("{}: {} jobs of an older build given their ids in this plan", dir.display(), adopted.len());
     }
     let orphans = runner::jobs_not_in_plan(&exp, &dir);
@@ -196,12 +201,14 @@ fn merge(path: &Path, metrics: bool) -> Result<ExitCode> {
         );
     }
     let records = runner::merge(&exp, &dir)?;
-    say!(
-        "{}: summary of {} of {} jobs",
-        dir.join("summary.parquet").display(),
-        records.len(),
-        exp.jobs.len()
-    );
+    if !quiet {
+        say!(
+            "{}: summary of {} of {} jobs",
+            dir.join("summary.parquet").display(),
+            records.len(),
+            exp.jobs.len()
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 
