@@ -6,9 +6,8 @@
 //! [reps=5]
 //!
 //! Environment: REUSE=k (`preconditioner_reuse_steps`), ILU_BLOCKS=b (`ilu_blocks`), MILU=ω (`ilu_modified`),
-//! SHIFT=1 (Lind et al.'s
-//! shifting, as in the benchmark files), STAB=θ (ISPH_R's `stabilisation`), EVERY=k (iterations per solve
-//! over each k steps), ORDER (below).
+//! SHIFT=1 (Lind et al.'s shifting, as in the benchmark files), STAB=θ (ISPH_R's `stabilisation`), EVERY=k
+//! (iterations per solve over each k steps), ORDER (below).
 
 use std::time::Instant;
 

@@ -515,8 +515,8 @@ pub struct LinearSolver {
     scaling: RowScaling,
     krylov: Krylov,
     factors: PreconditionerFactors,
-    /// Kind, size and ILU(0) block count of the preconditioner in `factors`, if one was built.
-    /// What the kept factors are: preconditioner, size, ILU(0) blocks, bits of MILU's ω.
+    /// Kind, size, ILU(0) block count and the bits of MILU's ω of the preconditioner in `factors`, if one
+    /// was built.
     factored: Option<(Preconditioner, usize, u32, u64)>,
     /// Preconditioners built so far (reused ones not counted).
     preconditioner_builds: u64,

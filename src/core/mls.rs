@@ -210,8 +210,8 @@ impl Mls {
     /// [`Self::shapes_batch`] for eight points, in the vector build `simd` where it has its own kernel: the
     /// linear basis with the quartic weight (the paper's fit) runs in AVX-512 or AVX2 registers
     /// (`batch_linear_quartic_avx512`, `batch_linear_quartic_avx2`), every other setting and the portable
-    /// build take the lane loops. Both do the same
-    /// operations in the same order in each lane, so the values are bit-identical.
+    /// build take the lane loops. Each does the same operations in the same order in each lane, so the
+    /// values are bit-identical.
     #[inline(always)]
     pub fn shapes_batch8<'a>(
         &self,
@@ -223,26 +223,20 @@ impl Mls {
         phi: &'a mut [MaybeUninit<[f64; 8]>],
     ) -> ([MlsFit; 8], &'a [[f64; 8]]) {
         #[cfg(target_arch = "x86_64")]
-        if simd == Simd::Avx512
-            && self.basis == MlsBasis::Linear
+        if self.basis == MlsBasis::Linear
             && self.weight == MlsWeight::Quartic
+            && simd != Simd::Portable
             && simd.available()
         {
             assert!(candidates.len() <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
             assert!(phi.len() >= candidates.len());
-            // SAFETY: the processor has AVX-512F (checked just above)
-            return unsafe { self.batch_linear_quartic_avx512(xs, ys, pos, candidates, phi) };
-        }
-        #[cfg(target_arch = "x86_64")]
-        if simd == Simd::Avx2
-            && self.basis == MlsBasis::Linear
-            && self.weight == MlsWeight::Quartic
-            && simd.available()
-        {
-            assert!(candidates.len() <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
-            assert!(phi.len() >= candidates.len());
-            // SAFETY: the processor has AVX2 and FMA (checked just above)
-            return unsafe { self.batch_linear_quartic_avx2(xs, ys, pos, candidates, phi) };
+            // SAFETY: the processor has the build's features (checked just above)
+            return unsafe {
+                match simd {
+                    Simd::Avx512 => self.batch_linear_quartic_avx512(xs, ys, pos, candidates, phi),
+                    _ => self.batch_linear_quartic_avx2(xs, ys, pos, candidates, phi),
+                }
+            };
         }
         let _ = simd;
         self.shapes_batch(xs, ys, pos, candidates, phi)
@@ -321,22 +315,8 @@ impl Mls {
         (a[0][0], a[0][1], a[0][2]) = (store(a00), store(a01), store(a02));
         (a[1][1], a[1][2], a[2][2]) = (store(a11), store(a12), store(a22));
         let (coef, ok) = cholesky_solve_e1_lanes::<3, P>(&a);
-        let (count, wsum) = (store(count), store(wsum));
-        let mut fits = [MlsFit::Empty; P];
-        let mut full_mask: __mmask8 = 0;
-        let mut inv = [0.0; P];
-        for p in 0..P {
-            if count[p] == 0.0 {
-                continue;
-            }
-            if count[p] > 3.0 && ok[p] {
-                full_mask |= 1 << p;
-                fits[p] = MlsFit::Full;
-                continue;
-            }
-            inv[p] = 1.0 / wsum[p];
-            fits[p] = MlsFit::Shepard;
-        }
+        let (fits, inv) = linear_fits_of_lanes(&store(count), &store(wsum), &ok);
+        let full_mask: __mmask8 = (0..P).fold(0, |mask, p| mask | (u8::from(fits[p] == MlsFit::Full) << p));
         let inv = _mm512_loadu_pd(inv.as_ptr());
         let c0 = _mm512_add_pd(zero, _mm512_mul_pd(_mm512_loadu_pd(coef[0].as_ptr()), one));
         let c1 = _mm512_loadu_pd(coef[1].as_ptr());
@@ -441,22 +421,10 @@ impl Mls {
             put(&mut wsum, ws);
         }
         let (coef, ok) = cholesky_solve_e1_lanes::<3, P>(&a);
-        let mut fits = [MlsFit::Empty; P];
+        let (fits, inv) = linear_fits_of_lanes(&count, &wsum, &ok);
         // all ones (negative) in a full lane, +0 elsewhere: the sign `blendv` reads
-        let mut full = [0.0; P];
-        let mut inv = [0.0; P];
-        for p in 0..P {
-            if count[p] == 0.0 {
-                continue;
-            }
-            if count[p] > 3.0 && ok[p] {
-                full[p] = f64::from_bits(u64::MAX);
-                fits[p] = MlsFit::Full;
-                continue;
-            }
-            inv[p] = 1.0 / wsum[p];
-            fits[p] = MlsFit::Shepard;
-        }
+        let full: [f64; P] =
+            std::array::from_fn(|p| if fits[p] == MlsFit::Full { f64::from_bits(u64::MAX) } else { 0.0 });
         let mut lanes = [[zero; 5]; 2];
         for h in 0..2 {
             let ld = |v: &[f64; P]| _mm256_loadu_pd(v.as_ptr().add(H * h));
@@ -553,20 +521,17 @@ impl Mls {
         own: &mut [f64],
     ) -> (bool, MlsFit) {
         #[cfg(target_arch = "x86_64")]
-        if simd == Simd::Avx512 && simd.available() {
+        if simd != Simd::Portable && simd.available() {
             let m = candidates.len();
             assert!(m <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
             assert!(stab.len() >= m && own.len() >= m);
-            // SAFETY: the processor has AVX-512F (checked just above)
-            return unsafe { self.centre_shapes_avx512(x, pos, candidates, stab, own) };
-        }
-        #[cfg(target_arch = "x86_64")]
-        if simd == Simd::Avx2 && simd.available() {
-            let m = candidates.len();
-            assert!(m <= BATCH_CANDIDATES_MAX, "too many candidates for a batched MLS fit");
-            assert!(stab.len() >= m && own.len() >= m);
-            // SAFETY: the processor has AVX2 and FMA (checked just above)
-            return unsafe { self.centre_shapes_avx2(x, pos, candidates, stab, own) };
+            // SAFETY: the processor has the build's features (checked just above)
+            return unsafe {
+                match simd {
+                    Simd::Avx512 => self.centre_shapes_avx512(x, pos, candidates, stab, own),
+                    _ => self.centre_shapes_avx2(x, pos, candidates, stab, own),
+                }
+            };
         }
         let _ = simd;
         self.centre_shapes(x, pos, candidates, stab, own)
@@ -1166,6 +1131,32 @@ fn cholesky_solve_e1<const N: usize>(a: &[[f64; N]; N]) -> Option<[f64; N]> {
         c[r] = s / l[r][r];
     }
     Some(c)
+}
+
+/// Each lane's fit in the linear batched kernels, from its support count, Σw and whether its Cholesky solve
+/// succeeded: none without support, full with more than 3 supported candidates and a solve, else Shepard;
+/// and 1/Σw for the Shepard lanes (0 elsewhere).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn linear_fits_of_lanes<const P: usize>(
+    count: &[f64; P],
+    wsum: &[f64; P],
+    ok: &[bool; P],
+) -> ([MlsFit; P], [f64; P]) {
+    let mut fits = [MlsFit::Empty; P];
+    let mut inv = [0.0; P];
+    for p in 0..P {
+        if count[p] == 0.0 {
+            continue;
+        }
+        if count[p] > 3.0 && ok[p] {
+            fits[p] = MlsFit::Full;
+            continue;
+        }
+        inv[p] = 1.0 / wsum[p];
+        fits[p] = MlsFit::Shepard;
+    }
+    (fits, inv)
 }
 
 /// Adds w·p pᵀ to the upper triangle of the moment matrix `a` (row by row, as every fit sums it).
