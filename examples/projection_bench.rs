@@ -7,15 +7,18 @@
 //!
 //! Environment: REUSE=k (`preconditioner_reuse_steps`), ILU_BLOCKS=b (`ilu_blocks`), MILU=ω (`ilu_modified`),
 //! SHIFT=1 (Lind et al.'s shifting, as in the benchmark files), STAB=θ (ISPH_R's `stabilisation`), EVERY=k
-//! (iterations per solve over each k steps), ORDER (below).
+//! (iterations per solve over each k steps), SOLVER=jacobi|none (BiCGSTAB with Jacobi or no preconditioner
+//! in place of ILU(0)), COARSE=mode and COARSE_STRENGTH=s (`coarse_correction`, `coarse_strength`), ORDER
+//! (below).
 
 use std::time::Instant;
 
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::Case;
-use isphr::core::linear_solver::{LinearSolver, Preconditioner, SolverKind, SolverParams};
+use isphr::core::linear_solver::{CoarseCorrection, LinearSolver, Preconditioner, SolverKind, SolverParams};
 use isphr::core::method::Method;
 use isphr::methods::isph_r::{IsphR, IsphRParams};
+use isphr::methods::projection::CoarseCorrectionParam;
 use isphr::methods::projection::{Projection, ProjectionParams};
 
 fn main() {
@@ -37,6 +40,22 @@ fn ilu_modified() -> f64 {
     std::env::var("MILU").ok().map_or(0.0, |v| v.parse().expect("MILU: a number in [0, 1]"))
 }
 
+/// COARSE=off|additive|fine_first|coarse_first (`coarse_correction`), default off.
+fn coarse() -> (CoarseCorrectionParam, CoarseCorrection) {
+    match std::env::var("COARSE").as_deref() {
+        Err(_) | Ok("off") => (CoarseCorrectionParam::Off, CoarseCorrection::Off),
+        Ok("additive") => (CoarseCorrectionParam::Additive, CoarseCorrection::Additive),
+        Ok("fine_first") => (CoarseCorrectionParam::FineFirst, CoarseCorrection::FineFirst),
+        Ok("coarse_first") => (CoarseCorrectionParam::CoarseFirst, CoarseCorrection::CoarseFirst),
+        Ok(v) => panic!("COARSE: off, additive, fine_first or coarse_first, not {v}"),
+    }
+}
+
+/// COARSE_STRENGTH=s (`coarse_strength`), default 0.25.
+fn coarse_strength() -> f64 {
+    std::env::var("COARSE_STRENGTH").ok().map_or(0.25, |v| v.parse().expect("COARSE_STRENGTH: a number"))
+}
+
 fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     let case = DamBreak { params: DamBreakParams { particles: m, top_wall: true, ..Default::default() } };
     let setup = case.setup().unwrap();
@@ -50,6 +69,13 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
         preconditioner_reuse_steps: reuse,
         ilu_blocks: blocks,
         ilu_modified: ilu_modified(),
+        coarse_correction: coarse().0,
+        coarse_strength: coarse_strength(),
+        solver: match std::env::var("SOLVER").as_deref() {
+            Ok("jacobi") => isphr::methods::projection::SolverChoice::BicgstabJacobi,
+            Ok("none") => isphr::methods::projection::SolverChoice::Bicgstab,
+            _ => isphr::methods::projection::SolverChoice::BicgstabIlu0,
+        },
         // SHIFT=1: Lind et al.'s particle shifting, as in experiments/bench_projection.yaml
         shifting: if std::env::var("SHIFT").is_ok_and(|v| v == "1") {
             isphr::methods::projection::Shifting::Lind2012
@@ -151,12 +177,15 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     solver.set_parallel(threads > 1);
     let k = solver.kernel_timings(a, 20 * reps);
     println!(
-        "kernels (best of {}): scaling {:.3} ms, ilu(0) factor {:.3} ms, apply {:.3} ms, DA·u {:.3} ms",
+        "kernels (best of {}): scaling {:.3} ms, ilu(0) factor {:.3} ms, apply {:.3} ms, DA·u {:.3} ms, \
+         coarse space build {:.3} ms, coarse step {:.3} ms",
         20 * reps,
         1e3 * k[0],
         1e3 * k[1],
         1e3 * k[2],
-        1e3 * k[3]
+        1e3 * k[3],
+        1e3 * k[4],
+        1e3 * k[5]
     );
     for (name, kind) in [
         ("bicgstab+ilu0", SolverKind::Bicgstab { preconditioner: Preconditioner::Ilu0 }),
@@ -170,6 +199,8 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
             reuse_preconditioner: false,
             ilu_blocks: ilu_blocks(),
             ilu_modified: ilu_modified(),
+            coarse_correction: coarse().1,
+            coarse_strength: coarse_strength(),
         };
         let mut best = f64::INFINITY;
         let mut info = None;
@@ -356,6 +387,8 @@ fn reorder_trial(
         reuse_preconditioner: false,
         ilu_blocks: ilu_blocks(),
         ilu_modified: ilu_modified(),
+        coarse_correction: CoarseCorrection::Off,
+        coarse_strength: 0.25,
     };
     for (name, m, rhs, guess) in [("as run", a, b, x0), (order, &pa, &pb[..], &px0[..])] {
         let mut x = guess.to_vec();

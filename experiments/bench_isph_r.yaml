@@ -7,10 +7,10 @@ case:
   name: dam_break
   params: {particles: 7200, top_wall: true}
 # shifting, θ = 2 and the collision model at 1.0 s, as in experiments/table1.yaml (without the collision
-# model it stops after the impact, t~ ≈ 1.6), and ilu_blocks: 2 and ilu_modified: 0.8 as in
-# bench_projection.yaml
+# model it stops after the impact, t~ ≈ 1.6), and the solver settings of bench_projection.yaml
+# (BiCGSTAB with Jacobi and the coarse correction)
 methods:
-  - {name: isph_r, params: {alpha: 0.0, shifting: lind2012, stabilisation: 2.0, ilu_blocks: 2, ilu_modified: 0.8, collision_distance: 1.0}}
+  - {name: isph_r, params: {alpha: 0.0, shifting: lind2012, stabilisation: 2.0, solver: bicgstab_jacobi, coarse_correction: coarse_first, collision_distance: 1.0}}
 t_end: 4.0
 outputs:
   interval: 0.008   # every step

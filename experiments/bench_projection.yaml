@@ -9,11 +9,12 @@ case:
 # alpha: 0 (divergence-free PPE): α = 0.1 diverges in this reconstruction (docs/experiments.md)
 # shifting: lind2012, as in experiments/table1.yaml: without it both runs stop on a physics failure
 # before t~ = 2 (docs/experiments.md)
-# ilu_blocks: 2: the pressure solve's ILU(0) in two blocks, one per core (same tolerance; default 1);
-# ilu_modified: 0.8: relaxed to MILU(0.8), as in experiments/table1.yaml (same tolerance; default 0)
+# solver: bicgstab_jacobi, coarse_correction: coarse_first: BiCGSTAB with the two-level preconditioner
+# (a coarse solve on aggregates of unknowns, then Jacobi), as in experiments/table1.yaml (same tolerance;
+# the default is ILU(0) with no coarse correction)
 methods:
-  - {name: isph, params: {alpha: 0.0, shifting: lind2012, ilu_blocks: 2, ilu_modified: 0.8}}
-  - {name: cisph2, params: {alpha: 0.0, shifting: lind2012, ilu_blocks: 2, ilu_modified: 0.8}}
+  - {name: isph, params: {alpha: 0.0, shifting: lind2012, solver: bicgstab_jacobi, coarse_correction: coarse_first}}
+  - {name: cisph2, params: {alpha: 0.0, shifting: lind2012, solver: bicgstab_jacobi, coarse_correction: coarse_first}}
 t_end: 4.0
 outputs:
   interval: 0.002   # every step, so the p2 roughness of dam break B comes out too

@@ -20,14 +20,16 @@ case:
 # without it ISPH_R leaves at t~ ≈ 1.04) and the MPS particle collision model at 1.0 s
 # (`collision_distance: 1.0`; without it ISPH_R leaves the tank at the impact, step 197; docs/experiments.md,
 # "A collision model for ISPH_R").
-# ilu_blocks: 2 and ilu_modified: 0.8 (solver settings, not physics): ILU(0) in two blocks, one per core,
-# relaxed to MILU(0.8), which takes 21–26 % fewer iterations here (experiments/table1_ilu_modified.yaml); the
-# solves meet the same tolerance (docs/experiments.md, "Speed of the projection step").
+# solver: bicgstab_jacobi with coarse_correction: coarse_first (solver settings, not physics): BiCGSTAB
+# preconditioned by a coarse solve on aggregates of unknowns, then Jacobi on its residual. It takes 26–29 % fewer
+# iterations than ILU(0) in two blocks relaxed to MILU(0.8) (the setting before 2026-12-22, kept in
+# experiments/table1_ilu_modified.yaml) and 12–29 % less CPU time; the solves meet the same tolerance
+# (docs/experiments.md, "Speed of the projection step", session 21).
 methods:
   - {name: wcsph, dt: 0.000313}
-  - {name: isph, dt: 0.002, params: {alpha: 0.0, shifting: lind2012, ilu_blocks: 2, ilu_modified: 0.8}}
-  - {name: cisph2, dt: 0.002, params: {alpha: 0.0, shifting: lind2012, ilu_blocks: 2, ilu_modified: 0.8}}
-  - {name: isph_r, dt: 0.008, params: {alpha: 0.0, shifting: lind2012, stabilisation: 2.0, ilu_blocks: 2, ilu_modified: 0.8, collision_distance: 1.0}}
+  - {name: isph, dt: 0.002, params: {alpha: 0.0, shifting: lind2012, solver: bicgstab_jacobi, coarse_correction: coarse_first}}
+  - {name: cisph2, dt: 0.002, params: {alpha: 0.0, shifting: lind2012, solver: bicgstab_jacobi, coarse_correction: coarse_first}}
+  - {name: isph_r, dt: 0.008, params: {alpha: 0.0, shifting: lind2012, stabilisation: 2.0, solver: bicgstab_jacobi, coarse_correction: coarse_first, collision_distance: 1.0}}
 t_end: 4.0
 outputs:
   interval: 0.008

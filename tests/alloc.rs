@@ -15,7 +15,8 @@ use isphr::core::method::Method;
 use isphr::core::system::System;
 use isphr::methods::isph_r::{IsphR, IsphRParams, RankineParams};
 use isphr::methods::projection::{
-    FsWallDirections, PressureGradient, Projection, ProjectionParams, Shifting, SurfaceWalls, WallSurface,
+    CoarseCorrectionParam, FsWallDirections, PressureGradient, Projection, ProjectionParams, Shifting,
+    SolverChoice, SurfaceWalls, WallSurface,
 };
 use isphr::methods::wcsph::{Wcsph, WcsphParams};
 
@@ -130,16 +131,23 @@ fn steps_on_threads_allocate_nothing(
 
 #[test]
 fn steps_on_two_threads_allocate_nothing() {
-    // the Table-1 configurations (experiments/table1.yaml) on the closed dam break, on two threads
+    // the Table-1 configurations (experiments/table1.yaml) on the closed dam break, on two threads:
+    // BiCGSTAB with Jacobi and the coarse correction; and CISPH2 with MILU(0.8) in two blocks, as before
     let case = DamBreak { params: DamBreakParams { particles: 800, top_wall: true, ..Default::default() } };
     let projection = ProjectionParams {
         alpha: 0.0,
         shifting: Shifting::Lind2012,
-        ilu_blocks: 2,
-        ilu_modified: 0.8,
+        solver: SolverChoice::BicgstabJacobi,
+        coarse_correction: CoarseCorrectionParam::CoarseFirst,
         ..Default::default()
     };
     steps_on_threads_allocate_nothing(&mut Projection::cisph2(projection), &case, 2, 0.002, 30, 60);
+    let milu = ProjectionParams {
+        ilu_blocks: 2,
+        ilu_modified: 0.8,
+        ..ProjectionParams { alpha: 0.0, shifting: Shifting::Lind2012, ..Default::default() }
+    };
+    steps_on_threads_allocate_nothing(&mut Projection::cisph2(milu), &case, 2, 0.002, 30, 60);
     let params = IsphRParams {
         projection: ProjectionParams { collision_distance: 1.0, ..projection },
         rankine: RankineParams { stabilisation: 2.0, ..Default::default() },

@@ -9,7 +9,7 @@ use isphr::cases::Case;
 use isphr::core::method::Method;
 use isphr::core::particles::Particles;
 use isphr::methods::isph_r::{IsphR, IsphRParams};
-use isphr::methods::projection::{Projection, ProjectionParams};
+use isphr::methods::projection::{CoarseCorrectionParam, Projection, ProjectionParams, SolverChoice};
 use isphr::methods::wcsph::{Simd, Wcsph, WcsphParams};
 
 /// The dam break at M = 800 after `steps` WCSPH steps on `threads` threads with build `simd`.
@@ -80,7 +80,8 @@ fn pair_loop_builds_agree_to_rounding() {
 
 /// The closed-tank dam break at M = 800 after `steps` steps of a projection method (`cisph2` or `isph_r`,
 /// α = 0, BiCGSTAB + ILU(0); `cisph2_blocks`: CISPH2 with ILU(0) in 2 blocks; `cisph2_milu`: the same
-/// relaxed to MILU(0.8), as in Table 1) on `threads` threads.
+/// relaxed to MILU(0.8); `cisph2_coarse`: BiCGSTAB with Jacobi and the coarse correction, as in Table 1) on
+/// `threads` threads.
 fn run_projection(method: &str, threads: usize, steps: u64) -> Particles {
     let case = DamBreak { params: DamBreakParams { particles: 800, top_wall: true, ..Default::default() } };
     let setup = case.setup().unwrap();
@@ -90,6 +91,14 @@ fn run_projection(method: &str, threads: usize, steps: u64) -> Particles {
         "cisph2_milu" => {
             let milu = ProjectionParams { ilu_blocks: 2, ilu_modified: 0.8, ..pp };
             (Box::new(Projection::cisph2(milu)), 0.002)
+        }
+        "cisph2_coarse" => {
+            let coarse = ProjectionParams {
+                solver: SolverChoice::BicgstabJacobi,
+                coarse_correction: CoarseCorrectionParam::CoarseFirst,
+                ..pp
+            };
+            (Box::new(Projection::cisph2(coarse)), 0.002)
         }
         "isph_r" => (Box::new(IsphR::new(IsphRParams { projection: pp, ..Default::default() })), 0.008),
         _ => (Box::new(Projection::cisph2(pp)), 0.002),
@@ -114,7 +123,9 @@ fn projection_methods_give_the_same_bits_on_one_and_two_threads() {
     // parallel flags, rows (sorted and merged per block), correction and matrix–vector products in fixed
     // blocks: the system, its solve and the step are the same whatever the split
     // `ilu_blocks: 2`: the two blocks are factored and applied on two threads, or one after the other
-    for (method, steps) in [("cisph2", 60), ("isph_r", 30), ("cisph2_blocks", 60), ("cisph2_milu", 60)] {
+    for (method, steps) in
+        [("cisph2", 60), ("isph_r", 30), ("cisph2_blocks", 60), ("cisph2_milu", 60), ("cisph2_coarse", 60)]
+    {
         let (a, b, c) = (
             run_projection(method, 1, steps),
             run_projection(method, 2, steps),

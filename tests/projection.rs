@@ -95,6 +95,38 @@ fn hydrostatic_single_solve_with_modified_ilu() {
     }
 }
 
+/// `coarse_correction`: BiCGSTAB with the two-level preconditioner (over Jacobi, as in Table 1, and over
+/// ILU(0)) solves the hydrostatic systems of ISPH and CISPH2 to the same tolerance: the same unknowns and
+/// every pressure within the solver tolerance of the ILU(0) solve; CISPH2's exact rows keep §14.3's bound.
+#[test]
+fn hydrostatic_single_solve_with_coarse_correction() {
+    for name in ["isph", "cisph2"] {
+        let (_, unknowns_0, p_0) = hydrostatic_solve(name, "solver: bicgstab_ilu0");
+        let p_bottom = p_0.iter().fold(0.0f64, |m, &p| m.max(p.abs()));
+        for extra in [
+            "solver: bicgstab_jacobi, coarse_correction: coarse_first",
+            "solver: bicgstab_jacobi, coarse_correction: coarse_first, coarse_strength: 0.1",
+            "solver: bicgstab_ilu0, coarse_correction: additive",
+            "solver: bicgstab_ilu0, coarse_correction: fine_first, ilu_blocks: 2",
+        ] {
+            let (err, unknowns, p) = hydrostatic_solve(name, extra);
+            let diff = p_0.iter().zip(&p).map(|(a, b)| (a - b).abs()).fold(0.0f64, f64::max);
+            eprintln!(
+                "hydrostatic single solve {name}, {extra}: {err:.3e}, {:.3e} of p_bottom from ILU(0)",
+                diff / p_bottom
+            );
+            assert_eq!(unknowns, unknowns_0);
+            if name == "cisph2" {
+                assert!(err < 1e-8, "{extra}: {err}");
+            }
+            assert!(
+                diff <= 1e-8 * p_bottom,
+                "{name}, {extra}: largest difference {diff:e} Pa against {p_bottom:e} Pa"
+            );
+        }
+    }
+}
+
 /// §14.3: with α = 0, rows exact for linear p (CISPH2's corrected Laplacian, Ma's wall rows) and p = 0 on
 /// the flat surface row admit the hydrostatic solution exactly; ISPH (20a) and CISPH1 (kernel gradient)
 /// are not exact for linear fields on truncated supports (surface, walls), so they are only reported and

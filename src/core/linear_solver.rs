@@ -18,6 +18,8 @@ use faer::sparse::{FaerError, SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par};
 use rayon::prelude::*;
 
+use crate::core::coarse_space::CoarseSpace;
+
 /// Most LU solves per call: one solve plus up to two steps of iterative refinement
 /// x ← x + (DA)⁻¹ D (b − A x), used only when the first solve misses `rtol`.
 const LU_MAX_SOLVES: u32 = 3;
@@ -365,6 +367,35 @@ pub struct SolverParams {
     /// drops from row i (within its block) is added, times ω, to u_ii; at ω = 1 every row sum of LU is that
     /// of DA (within the block), so M·1 = DA·1. In [0, 1]; 0 is plain ILU(0), bit for bit. Default 0.
     pub ilu_modified: f64,
+    /// BiCGSTAB: two-level correction of the preconditioner by a coarse space of aggregates of unknowns
+    /// (see [`CoarseCorrection`]). Default off.
+    pub coarse_correction: CoarseCorrection,
+    /// Strength threshold of the aggregation: j is a strong neighbour of i, and may join its aggregate,
+    /// when |(DA)_ij| ≥ this times the largest off-diagonal |(DA)_ik| of row i. In [0, 1]; smaller gives
+    /// fewer, larger aggregates. Default 0.25.
+    pub coarse_strength: f64,
+}
+
+/// Two-level correction of the BiCGSTAB preconditioner M (ILU(0), Jacobi or none) by a coarse space:
+/// Q = P A_c⁻¹ Pᵀ, P the piecewise-constant prolongation from aggregates of unknowns built from DA by plain
+/// aggregation, A_c = Pᵀ DA P factored by a banded LU (Vaněk, Mandel & Brezina 1996; Saad 2003, §13). M
+/// damps the error at the particle scale, Q its smooth part, which M alone removes slowly; the iterations
+/// fall by a factor 2–10 on the pressure systems (docs/experiments.md, "Speed of the projection step").
+/// Serial and in a fixed order: the result does not depend on the thread count. If A_c has a pivot too
+/// small for the unpivoted banded LU, the correction is off for that system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum CoarseCorrection {
+    /// M alone.
+    #[default]
+    Off,
+    /// Additive: z = M⁻¹ y + Q y.
+    Additive,
+    /// Multiplicative, M first: z₁ = M⁻¹ y, z = z₁ + Q (y − DA z₁); one more product by DA per
+    /// application.
+    FineFirst,
+    /// Multiplicative, Q first: z₁ = Q y, z = z₁ + M⁻¹ (y − DA z₁), with DA z₁ from DA·P (no product by
+    /// DA).
+    CoarseFirst,
 }
 
 impl Default for SolverParams {
@@ -377,6 +408,8 @@ impl Default for SolverParams {
             reuse_preconditioner: false,
             ilu_blocks: 1,
             ilu_modified: 0.0,
+            coarse_correction: CoarseCorrection::Off,
+            coarse_strength: 0.25,
         }
     }
 }
@@ -446,7 +479,15 @@ struct Krylov {
     t: Vec<f64>,
     /// Unscaled residual b − A x of the last `scaled_residual`.
     res: Vec<f64>,
+    /// Scratch of the two-level preconditioner: two fine vectors and a coarse one.
+    w: Vec<f64>,
+    w2: Vec<f64>,
+    c: Vec<f64>,
 }
+
+/// What a built preconditioner was built with: kind, size, ILU(0) block count, the bits of MILU's ω, and
+/// the coarse correction with the bits of its strength.
+type PreconditionerKey = (Preconditioner, usize, u32, u64, (CoarseCorrection, u64));
 
 /// Factored preconditioner of DA.
 #[derive(Default)]
@@ -458,6 +499,9 @@ struct PreconditionerFactors {
     ilu_blocks: usize,
     /// Jacobi: 1 / (DA)_ii.
     inv_diag: Vec<f64>,
+    /// Two-level correction and its mode (off when the last build had none).
+    coarse: CoarseSpace,
+    coarse_mode: CoarseCorrection,
 }
 
 /// ILU(0) of one diagonal block, rows and columns `r0..r1` of DA; entries coupling it to other blocks are
@@ -515,9 +559,9 @@ pub struct LinearSolver {
     scaling: RowScaling,
     krylov: Krylov,
     factors: PreconditionerFactors,
-    /// Kind, size, ILU(0) block count and the bits of MILU's ω of the preconditioner in `factors`, if one
-    /// was built.
-    factored: Option<(Preconditioner, usize, u32, u64)>,
+    /// Kind, size, ILU(0) block count, the bits of MILU's ω and the coarse correction with the bits of its
+    /// strength of the preconditioner in `factors`, if one was built.
+    factored: Option<PreconditionerKey>,
     /// Preconditioners built so far (reused ones not counted).
     preconditioner_builds: u64,
     lu: SparseLuCache,
@@ -536,15 +580,16 @@ impl LinearSolver {
         self.parallel = parallel;
     }
 
-    /// Best-of-`reps` seconds of the BiCGSTAB + ILU(0) kernels on `a`: (row scaling and the u32 pattern,
-    /// ILU(0) factorisation, one preconditioner application, one matrix–vector product). For the
-    /// projection benchmark (examples/projection_bench.rs).
+    /// Best-of-`reps` seconds of the BiCGSTAB kernels on `a`: (row scaling and the u32 pattern, ILU(0)
+    /// factorisation, one ILU(0) application, one matrix–vector product, the coarse space's build at
+    /// strength 0.25, one application of its coarse step (`CoarseCorrection::CoarseFirst` before M)). For
+    /// the projection benchmark (examples/projection_bench.rs).
     #[doc(hidden)]
-    pub fn kernel_timings(&mut self, a: &CsrMatrix, reps: usize) -> [f64; 4] {
+    pub fn kernel_timings(&mut self, a: &CsrMatrix, reps: usize) -> [f64; 6] {
         let n = a.n_rows();
         self.krylov.resize(n);
         self.krylov.r.iter_mut().enumerate().for_each(|(i, r)| *r = (i as f64 * 0.37).sin());
-        let mut best = [f64::INFINITY; 4];
+        let mut best = [f64::INFINITY; 6];
         for _ in 0..reps {
             let t = std::time::Instant::now();
             self.scaling.fill(a, true).expect("non-zero rows");
@@ -555,7 +600,8 @@ impl LinearSolver {
             self.factors
                 .factor(a, &self.cols, &self.scaling.values, Preconditioner::Ilu0, 1, 0.0, false)
                 .expect("ilu(0)");
-            self.factored = Some((Preconditioner::Ilu0, n, 1, 0));
+            self.factors.coarse_mode = CoarseCorrection::Off;
+            self.factored = Some((Preconditioner::Ilu0, n, 1, 0, (CoarseCorrection::Off, 0.25f64.to_bits())));
             best[1] = best[1].min(t.elapsed().as_secs_f64());
             let t = std::time::Instant::now();
             self.factors.apply(Preconditioner::Ilu0, &self.krylov.r, &mut self.krylov.p_hat, false);
@@ -564,6 +610,16 @@ impl LinearSolver {
             let t = std::time::Instant::now();
             ops.scaled_mul_vec(&self.scaling.values, &self.krylov.p_hat, &mut self.krylov.v);
             best[3] = best[3].min(t.elapsed().as_secs_f64());
+            let t = std::time::Instant::now();
+            let built = self.factors.coarse.build(a.row_offsets(), &self.cols, &self.scaling.values, 0.25);
+            best[4] = best[4].min(t.elapsed().as_secs_f64());
+            if built {
+                let k = &mut self.krylov;
+                k.c.resize(self.factors.coarse.len(), 0.0);
+                let t = std::time::Instant::now();
+                self.factors.coarse.correct_first(&k.r, &mut k.p_hat, &mut k.w, &mut k.c);
+                best[5] = best[5].min(t.elapsed().as_secs_f64());
+            }
         }
         best
     }
@@ -627,7 +683,10 @@ impl LinearSolver {
                 let blocks = params.ilu_blocks.max(1);
                 let omega = params.ilu_modified;
                 assert!((0.0..=1.0).contains(&omega), "ilu_modified must be in [0, 1], not {omega}");
-                let key = Some((preconditioner, n, blocks, omega.to_bits()));
+                let strength = params.coarse_strength;
+                assert!((0.0..=1.0).contains(&strength), "coarse_strength must be in [0, 1], not {strength}");
+                let coarse = (params.coarse_correction, strength.to_bits());
+                let key = Some((preconditioner, n, blocks, omega.to_bits(), coarse));
                 let keep = params.reuse_preconditioner && self.factored == key;
                 if !keep {
                     self.factored = None;
@@ -643,6 +702,18 @@ impl LinearSolver {
                     )?;
                     self.factored = key;
                     self.preconditioner_builds += 1;
+                    self.factors.coarse_mode = CoarseCorrection::Off;
+                    if params.coarse_correction != CoarseCorrection::Off
+                        && self.factors.coarse.build(a.row_offsets(), &self.cols, values, strength)
+                    {
+                        self.factors.coarse_mode = params.coarse_correction;
+                        // with room (n_c varies from step to step), so that warm steps do not allocate
+                        let (c, n_c) = (&mut self.krylov.c, self.factors.coarse.len());
+                        if c.capacity() < n_c {
+                            c.reserve_exact(n_c + n_c / 2 - c.len());
+                        }
+                        c.resize(n_c, 0.0);
+                    }
                 }
                 bicgstab(
                     &Ops { a, cols: &self.cols, parallel: self.parallel },
@@ -800,6 +871,8 @@ impl Krylov {
             &mut self.s_hat,
             &mut self.t,
             &mut self.res,
+            &mut self.w,
+            &mut self.w2,
         ] {
             v.resize(n, 0.0);
         }
@@ -1155,7 +1228,17 @@ fn bicgstab_cycle(
         for ((p, r), v) in k.p.iter_mut().zip(&k.r).zip(&k.v) {
             *p = r + beta * (*p - omega * v);
         }
-        factors.apply(preconditioner, &k.p, &mut k.p_hat, ops.parallel);
+        precondition(
+            ops,
+            scaling,
+            factors,
+            preconditioner,
+            &k.p,
+            &mut k.p_hat,
+            &mut k.w,
+            &mut k.w2,
+            &mut k.c,
+        );
         da(&k.p_hat, &mut k.v);
         let r_hat_v = dot(&k.r_hat, &k.v);
         if r_hat_v.abs() <= BREAKDOWN_COSINE * r_hat_norm * norm(&k.v) {
@@ -1170,7 +1253,17 @@ fn bicgstab_cycle(
             axpy(alpha, &k.p_hat, x);
             return CycleEnd::Stopped;
         }
-        factors.apply(preconditioner, &k.s, &mut k.s_hat, ops.parallel);
+        precondition(
+            ops,
+            scaling,
+            factors,
+            preconditioner,
+            &k.s,
+            &mut k.s_hat,
+            &mut k.w,
+            &mut k.w2,
+            &mut k.c,
+        );
         da(&k.s_hat, &mut k.t);
         let t_s = dot(&k.t, &k.s);
         let t_t = dot(&k.t, &k.t);
@@ -1190,6 +1283,40 @@ fn bicgstab_cycle(
         rho_old = rho;
     }
     CycleEnd::Stopped
+}
+
+/// z = M⁻¹ y with the two-level correction of `factors.coarse_mode`; `w`, `w2`, `c` scratch.
+#[allow(clippy::too_many_arguments)]
+fn precondition(
+    ops: &Ops,
+    scaling: &RowScaling,
+    factors: &PreconditionerFactors,
+    kind: Preconditioner,
+    y: &[f64],
+    z: &mut [f64],
+    w: &mut [f64],
+    w2: &mut [f64],
+    c: &mut [f64],
+) {
+    let par = ops.parallel;
+    match factors.coarse_mode {
+        CoarseCorrection::Off => factors.apply(kind, y, z, par),
+        CoarseCorrection::Additive => {
+            factors.apply(kind, y, z, par);
+            factors.coarse.add_correction(y, z, c);
+        }
+        CoarseCorrection::FineFirst => {
+            factors.apply(kind, y, z, par);
+            ops.scaled_mul_vec(&scaling.values, z, w);
+            w.iter_mut().zip(y).for_each(|(w_i, y_i)| *w_i = y_i - *w_i);
+            factors.coarse.add_correction(w, z, c);
+        }
+        CoarseCorrection::CoarseFirst => {
+            factors.coarse.correct_first(y, z, w, c);
+            factors.apply(kind, w, w2, par);
+            z.iter_mut().zip(w2.iter()).for_each(|(z_i, v)| *z_i += v);
+        }
+    }
 }
 
 /// The matrix with its u32 columns, for the matrix–vector products.
@@ -1860,6 +1987,51 @@ mod tests {
             a.push_row(row);
         }
         a
+    }
+
+    /// `coarse_correction`: each two-level mode, over ILU(0) and over Jacobi, meets the tolerance, agrees
+    /// with LU and takes fewer iterations than its preconditioner alone on a 2D Laplacian (rows scaled by
+    /// factors over four decades, so DA is not symmetric); the serial and parallel solves give the same
+    /// bits.
+    #[test]
+    fn coarse_correction_meets_the_tolerance_in_fewer_iterations() {
+        let mut rng = SplitMix64(31);
+        let a = grid_laplacian(60, &mut rng);
+        let n = a.n_rows();
+        let b = random_vector(n, &mut rng);
+        let mut solver = LinearSolver::new();
+        let mut x_lu = vec![0.0; n];
+        solver
+            .solve(&a, &b, &mut x_lu, &SolverParams { rtol: 1e-10, ..params(SolverKind::SparseLu) })
+            .unwrap();
+        for kind in [ILU0, JACOBI] {
+            let with = |coarse_correction| SolverParams { rtol: 1e-10, coarse_correction, ..params(kind) };
+            let mut x = vec![0.0; n];
+            let alone = solver.solve(&a, &b, &mut x, &with(CoarseCorrection::Off)).unwrap();
+            for mode in
+                [CoarseCorrection::Additive, CoarseCorrection::FineFirst, CoarseCorrection::CoarseFirst]
+            {
+                let mut bits = Vec::new();
+                for parallel in [false, true] {
+                    solver.set_parallel(parallel);
+                    let mut x = vec![0.0; n];
+                    let info = solver.solve(&a, &b, &mut x, &with(mode)).unwrap();
+                    eprintln!(
+                        "{kind:?} {mode:?}: {} iterations, alone {}",
+                        info.iterations, alone.iterations
+                    );
+                    assert!(info.scaled_rel_residual <= 1e-10, "{kind:?} {mode:?}: {info:?}");
+                    assert!(max_abs_diff(&x, &x_lu) <= 1e-6 * max_abs(&x_lu), "{kind:?} {mode:?}");
+                    assert!(
+                        info.iterations < alone.iterations,
+                        "{kind:?} {mode:?}: {info:?} against {alone:?}"
+                    );
+                    bits.push(x.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+                }
+                assert!(bits[0] == bits[1], "{kind:?} {mode:?}: serial and parallel differ");
+                solver.set_parallel(false);
+            }
+        }
     }
 
     /// `ilu_modified`: at ω = 1 MILU(0) keeps every row sum, (LU)·1 = DA·1 (Saad 2003, §10.3.5), so on

@@ -3,6 +3,7 @@
 
 pub mod body_force;
 pub mod boundary;
+mod coarse_space;
 pub mod collision;
 pub mod free_surface;
 pub mod kernel;

@@ -30,7 +30,8 @@ use crate::core::free_surface::{
 };
 use crate::core::laplacian::{Cisph1Gradient, CorrectedOptions, Laplacian, Normaliser, SphOperator};
 use crate::core::linear_solver::{
-    canonical_row, CsrMatrix, LinearSolver, Preconditioner, SolveInfo, SolverKind, SolverParams,
+    canonical_row, CoarseCorrection, CsrMatrix, LinearSolver, Preconditioner, SolveInfo, SolverKind,
+    SolverParams,
 };
 use crate::core::operators::MaGradient;
 use crate::core::particles::{Kind, Particles};
@@ -211,6 +212,20 @@ pub enum SolverChoice {
     Bicgstab,
 }
 
+/// Two-level correction of the BiCGSTAB preconditioner ([`CoarseCorrection`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CoarseCorrectionParam {
+    /// The preconditioner alone [default].
+    Off,
+    /// Preconditioner plus coarse solve.
+    Additive,
+    /// Preconditioner, then the coarse solve on its residual.
+    FineFirst,
+    /// Coarse solve, then the preconditioner on its residual.
+    CoarseFirst,
+}
+
 /// Projection-method parameters; defaults are docs/method.md §11.1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -284,6 +299,16 @@ pub struct ProjectionParams {
     /// (docs/experiments.md, "Speed of the projection step").
     #[serde(deserialize_with = "de_unit_interval")]
     pub ilu_modified: f64,
+    /// BiCGSTAB (any preconditioner): a two-level correction of the preconditioner by a coarse space of
+    /// aggregates of unknowns, off (default), additive, fine_first or coarse_first [C, not in the paper].
+    /// The tolerance met is the same; only iterations and time change. With `solver: bicgstab_jacobi` and
+    /// `coarse_first` the Table-1 runs take 26–29 % fewer iterations than with MILU(0.8) in two blocks, and
+    /// 12–29 % less CPU time (docs/experiments.md, "Speed of the projection step").
+    pub coarse_correction: CoarseCorrectionParam,
+    /// Strength threshold of the coarse space's aggregation, in [0, 1], 0.25 [C]: j may join i's
+    /// aggregate when |a_ij| (row-scaled) is at least this times row i's largest off-diagonal |a_ik|.
+    #[serde(deserialize_with = "de_unit_interval")]
+    pub coarse_strength: f64,
     /// Relative (row-scaled) residual tolerance, 1e-10 [C]. The tolerance is relative to ‖B‖, which the
     /// hydrostatic part dominates, and BiCGSTAB starts from the last pressure: at 1e-8 it returns after 0–1
     /// iterations while perturbations below that level grow unchecked (still tank, CISPH2 with Ma's
@@ -403,6 +428,8 @@ impl Default for ProjectionParams {
             preconditioner_reuse_steps: 1,
             ilu_blocks: 1,
             ilu_modified: 0.0,
+            coarse_correction: CoarseCorrectionParam::Off,
+            coarse_strength: 0.25,
             wall_min_normal_moment: 0.0,
             rtol: 1e-10,
             max_iters: 1000,
@@ -1222,6 +1249,13 @@ impl Projection {
             reuse_preconditioner: reuse,
             ilu_blocks: self.params.ilu_blocks,
             ilu_modified: self.params.ilu_modified,
+            coarse_correction: match self.params.coarse_correction {
+                CoarseCorrectionParam::Off => CoarseCorrection::Off,
+                CoarseCorrectionParam::Additive => CoarseCorrection::Additive,
+                CoarseCorrectionParam::FineFirst => CoarseCorrection::FineFirst,
+                CoarseCorrectionParam::CoarseFirst => CoarseCorrection::CoarseFirst,
+            },
+            coarse_strength: self.params.coarse_strength,
         };
         self.solver.set_parallel(sys.threads > 1);
         let lu_before = self.fallbacks;
