@@ -1,12 +1,13 @@
-//! Two-level correction of the pressure solve's ILU(0) preconditioner: a coarse space of aggregates of
+//! Two-level correction of the pressure solve's BiCGSTAB preconditioner (ILU(0) or Jacobi, see
+//! [`crate::core::linear_solver::CoarseCorrection`]): a coarse space of aggregates of
 //! unknowns, built from the matrix alone (plain aggregation, Vaněk, Mandel & Brezina 1996, without the
 //! smoothing of the prolongator), the Galerkin coarse matrix A_c = Pᵀ (DA) P with P the piecewise-constant
 //! prolongation (P_iI = 1 when unknown i is in aggregate I), factored by a banded LU.
 //!
-//! ILU(0) damps the error at the particle scale in a few iterations but the smooth error of a Poisson
-//! system only slowly; the coarse solve removes the smooth part at the aggregates' scale, so the Krylov
+//! ILU(0) and Jacobi damp the error at the particle scale in a few iterations but the smooth error of a
+//! Poisson system only slowly; the coarse solve removes the smooth part at the aggregates' scale, so the Krylov
 //! iterations fall. Everything is serial and in a fixed order, so the result does not depend on the thread
-//! count. Allocates nothing once its buffers have the size of the largest system seen.
+//! count. Its buffers grow with half again as much room, so that warm steps allocate nothing.
 
 /// No aggregate yet.
 const NONE: u32 = u32::MAX;
