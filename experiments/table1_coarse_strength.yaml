@@ -21,3 +21,4 @@ outputs:
   interval: 0.008
 figures:
   - {kind: time_history, probe: p2, filter: {method: isph_r}, group_by: coarse_strength, name: p2_isph_r_by_strength}
+  - {kind: cpu_table, relative_to: isph_r, name: cost_by_strength}

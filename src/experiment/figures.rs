@@ -1137,9 +1137,25 @@ fn cpu_table(
     let per_step = |r: &JobRecord| if r.steps > 0 { r.wall_s / r.steps as f64 } else { f64::NAN };
     let projected = |r: &JobRecord| per_step(r) * r.n_steps as f64;
     let rel = relative_to.as_deref().unwrap_or("");
+    // the swept values other than M, so that the jobs of a sweep can be told apart
+    let axes = |r: &JobRecord| {
+        let v: Vec<String> = r
+            .axis_values
+            .iter()
+            .filter(|(k, _)| k != "particles")
+            .map(|(k, v)| format!("{k}={}", value_text(v)))
+            .collect();
+        v.join(" ")
+    };
+    let with_axes = sel.iter().any(|r| !axes(r).is_empty());
+    // the base job: `rel` at the same M, with the same swept values if there is one
     let base = |r: &JobRecord| {
+        let same_m =
+            |b: &JobRecord| b.method == rel && b.case == r.case && b.fluid_particles == r.fluid_particles;
         sel.iter()
-            .find(|b| b.method == rel && b.case == r.case && b.fluid_particles == r.fluid_particles)
+            .filter(|b| same_m(b))
+            .find(|b| axes(b) == axes(r))
+            .or_else(|| sel.iter().find(|b| same_m(b)))
             .map(|b| projected(b))
     };
     let ref_base = reference.get(rel).copied();
@@ -1152,18 +1168,24 @@ fn cpu_table(
         md.push_str(&format!(
             "; ratio = wall time projected to the planned steps over that of `{rel}` at the same M"
         ));
+        if with_axes {
+            md.push_str(" (and the same swept values, where there is such a job)");
+        }
     }
     if let Some(l) = reference_label {
         md.push_str(&format!("; reference: {l}"));
     }
     md.push_str(".\n\n");
     md.push_str(&format!(
-        "| method | M | dt~ | threads | status | steps | wall (s) | CPU (s) | ms/step | wall for all steps (s) | ratio to {0} | reference (s) | reference ratio to {0} |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
-        if rel.is_empty() { "–" } else { rel }
+        "| method | M | dt~ |{swept} threads | status | steps | wall (s) | CPU (s) | ms/step | wall for all steps (s) | ratio to {rel_name} | reference (s) | reference ratio to {rel_name} |\n|---|---|---|{swept_rule}---|---|---|---|---|---|---|---|---|---|\n",
+        swept = if with_axes { " swept |" } else { "" },
+        rel_name = if rel.is_empty() { "–" } else { rel },
+        swept_rule = if with_axes { "---|" } else { "" },
     ));
     let mut csv = String::from(
-        "method,particles,dt_tilde,threads,status,steps,n_steps,wall_s,cpu_s,ms_per_step,projected_wall_s,ratio,reference_s,reference_ratio\n",
+        "method,particles,dt_tilde,threads,status,steps,n_steps,wall_s,cpu_s,ms_per_step,projected_wall_s,ratio,reference_s,reference_ratio",
     );
+    csv.push_str(if with_axes { ",swept\n" } else { "\n" });
     for r in &sel {
         let ratio = base(r).map(|b| projected(r) / b);
         let rs = reference.get(&r.method).copied();
@@ -1178,8 +1200,9 @@ fn cpu_table(
             let short: String = r.reason.chars().take(60).collect();
             format!("{} ({short}{})", r.status, if r.reason.chars().count() > 60 { "…" } else { "" })
         };
+        let swept = if with_axes { format!(" {} |", axes(r).replace('|', "/")) } else { String::new() };
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {}/{} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} |{swept} {} | {} | {}/{} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.method,
             r.fluid_particles,
             r.dt_tilde,
@@ -1196,7 +1219,7 @@ fn cpu_table(
             f(rr, 2),
         ));
         csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.method,
             r.fluid_particles,
             r.dt_tilde,
@@ -1212,6 +1235,11 @@ fn cpu_table(
             rs.map_or(String::new(), |v| v.to_string()),
             rr.map_or(String::new(), |v| v.to_string()),
         ));
+        if with_axes {
+            // quoted: a value may hold a comma
+            csv.push_str(&format!(",\"{}\"", axes(r).replace('"', "'")));
+        }
+        csv.push('\n');
     }
     ((md, csv), sel.len())
 }
@@ -1378,6 +1406,47 @@ mod tests {
             "max_residual": 0.0, "metrics": {}, "finished": ""
         }))
         .unwrap()
+    }
+
+    /// A sweep's `cpu_table` names each job's swept values (M aside) in a `swept` column, and takes the
+    /// ratio against the base method's job with the same values; without axes the table is as before.
+    #[test]
+    fn cpu_table_names_the_swept_values() {
+        let swept = |id: &str, method: &str, strength: f64, wall: f64| {
+            let mut r = record(id, method, 0.002, 7200, 0.01);
+            r.axis_values = vec![
+                ("particles".into(), serde_yaml::Value::from(7200)),
+                ("coarse_strength".into(), serde_yaml::Value::from(strength)),
+            ];
+            r.wall_s = wall;
+            r
+        };
+        let jobs = [
+            swept("a", "isph_r", 0.1, 10.0),
+            swept("b", "isph_r", 0.5, 20.0),
+            swept("c", "isph", 0.1, 30.0),
+            swept("d", "isph", 0.5, 80.0),
+        ];
+        let all: Vec<&JobRecord> = jobs.iter().collect();
+        let none = Default::default();
+        let ((md, csv), rows) = cpu_table(&all, &Some("isph_r".into()), &none, &None, &Mapping::new());
+        assert_eq!(rows, 4);
+        assert!(md.contains("| dt~ | swept | threads |"), "{md}");
+        assert!(md.contains("| isph | 7200 | 0.002 | coarse_strength=0.1 | 1 |"), "{md}");
+        // isph at 0.1 against isph_r at 0.1 (30 / 10), at 0.5 against isph_r at 0.5 (80 / 20)
+        assert!(md.contains("| 3.00 |") && md.contains("| 4.00 |"), "{md}");
+        assert!(csv.lines().next().unwrap().ends_with(",swept"), "{csv}");
+        assert!(csv.lines().nth(3).unwrap().ends_with(",\"coarse_strength=0.1\""), "{csv}");
+        let plain = [record("e", "isph", 0.002, 7200, 0.01)];
+        let all: Vec<&JobRecord> = plain.iter().collect();
+        let ((md, csv), _) = cpu_table(&all, &None, &none, &None, &Mapping::new());
+        assert!(md.contains("| method | M | dt~ | threads |") && !csv.contains("swept"), "{md}");
+        // the rule under the header has as many columns as the header, with and without the column
+        for md in [md, cpu_table(&jobs.iter().collect::<Vec<_>>(), &None, &none, &None, &Mapping::new()).0 .0]
+        {
+            let lines: Vec<&str> = md.lines().filter(|l| l.starts_with('|')).collect();
+            assert_eq!(lines[0].matches('|').count(), lines[1].matches('|').count(), "{md}");
+        }
     }
 
     fn history(name: &str, t: Vec<f64>, f: impl Fn(f64) -> f64) -> Series {
