@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use isphr::cases::dam_break::{DamBreak, DamBreakParams};
 use isphr::cases::Case;
-use isphr::core::linear_solver::{CoarseCorrection, LinearSolver, Preconditioner, SolverKind, SolverParams};
+use isphr::core::linear_solver::{LinearSolver, Preconditioner, SolverKind, SolverParams};
 use isphr::core::method::Method;
 use isphr::methods::isph_r::{IsphR, IsphRParams};
 use isphr::methods::projection::CoarseCorrectionParam;
@@ -41,19 +41,21 @@ fn ilu_modified() -> f64 {
 }
 
 /// COARSE=off|additive|fine_first|coarse_first (`coarse_correction`), default off.
-fn coarse() -> (CoarseCorrectionParam, CoarseCorrection) {
+fn coarse() -> CoarseCorrectionParam {
     match std::env::var("COARSE").as_deref() {
-        Err(_) | Ok("off") => (CoarseCorrectionParam::Off, CoarseCorrection::Off),
-        Ok("additive") => (CoarseCorrectionParam::Additive, CoarseCorrection::Additive),
-        Ok("fine_first") => (CoarseCorrectionParam::FineFirst, CoarseCorrection::FineFirst),
-        Ok("coarse_first") => (CoarseCorrectionParam::CoarseFirst, CoarseCorrection::CoarseFirst),
+        Err(_) | Ok("off") => CoarseCorrectionParam::Off,
+        Ok("additive") => CoarseCorrectionParam::Additive,
+        Ok("fine_first") => CoarseCorrectionParam::FineFirst,
+        Ok("coarse_first") => CoarseCorrectionParam::CoarseFirst,
         Ok(v) => panic!("COARSE: off, additive, fine_first or coarse_first, not {v}"),
     }
 }
 
-/// COARSE_STRENGTH=s (`coarse_strength`), default 0.25.
+/// COARSE_STRENGTH=s (`coarse_strength`), default that of `ProjectionParams`.
 fn coarse_strength() -> f64 {
-    std::env::var("COARSE_STRENGTH").ok().map_or(0.25, |v| v.parse().expect("COARSE_STRENGTH: a number"))
+    std::env::var("COARSE_STRENGTH").ok().map_or(ProjectionParams::default().coarse_strength, |v| {
+        v.parse().expect("COARSE_STRENGTH: a number")
+    })
 }
 
 fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
@@ -69,7 +71,7 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
         preconditioner_reuse_steps: reuse,
         ilu_blocks: blocks,
         ilu_modified: ilu_modified(),
-        coarse_correction: coarse().0,
+        coarse_correction: coarse(),
         coarse_strength: coarse_strength(),
         solver: match std::env::var("SOLVER").as_deref() {
             Ok("jacobi") => isphr::methods::projection::SolverChoice::BicgstabJacobi,
@@ -199,7 +201,7 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
             reuse_preconditioner: false,
             ilu_blocks: ilu_blocks(),
             ilu_modified: ilu_modified(),
-            coarse_correction: coarse().1,
+            coarse_correction: coarse().into(),
             coarse_strength: coarse_strength(),
         };
         let mut best = f64::INFINITY;
@@ -387,8 +389,7 @@ fn reorder_trial(
         reuse_preconditioner: false,
         ilu_blocks: ilu_blocks(),
         ilu_modified: ilu_modified(),
-        coarse_correction: CoarseCorrection::Off,
-        coarse_strength: 0.25,
+        ..Default::default()
     };
     for (name, m, rhs, guess) in [("as run", a, b, x0), (order, &pa, &pb[..], &px0[..])] {
         let mut x = guess.to_vec();

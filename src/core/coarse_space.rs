@@ -14,7 +14,7 @@ const NONE: u32 = u32::MAX;
 
 /// Clears `v` and makes room for `len` entries, half as many again when it must grow, so that a system a
 /// little larger than the largest seen so far does not allocate.
-fn clear_with_room<T>(v: &mut Vec<T>, len: usize) {
+pub(crate) fn clear_with_room<T>(v: &mut Vec<T>, len: usize) {
     v.clear();
     if v.capacity() < len {
         v.reserve_exact(len + len / 2);

@@ -18,7 +18,7 @@ use faer::sparse::{FaerError, SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par};
 use rayon::prelude::*;
 
-use crate::core::coarse_space::CoarseSpace;
+use crate::core::coarse_space::{clear_with_room, CoarseSpace};
 
 /// Most LU solves per call: one solve plus up to two steps of iterative refinement
 /// x ← x + (DA)⁻¹ D (b − A x), used only when the first solve misses `rtol`.
@@ -601,7 +601,9 @@ impl LinearSolver {
                 .factor(a, &self.cols, &self.scaling.values, Preconditioner::Ilu0, 1, 0.0, false)
                 .expect("ilu(0)");
             self.factors.coarse_mode = CoarseCorrection::Off;
-            self.factored = Some((Preconditioner::Ilu0, n, 1, 0, (CoarseCorrection::Off, 0.25f64.to_bits())));
+            let strength = SolverParams::default().coarse_strength;
+            self.factored =
+                Some((Preconditioner::Ilu0, n, 1, 0, (CoarseCorrection::Off, strength.to_bits())));
             best[1] = best[1].min(t.elapsed().as_secs_f64());
             let t = std::time::Instant::now();
             self.factors.apply(Preconditioner::Ilu0, &self.krylov.r, &mut self.krylov.p_hat, false);
@@ -611,7 +613,8 @@ impl LinearSolver {
             ops.scaled_mul_vec(&self.scaling.values, &self.krylov.p_hat, &mut self.krylov.v);
             best[3] = best[3].min(t.elapsed().as_secs_f64());
             let t = std::time::Instant::now();
-            let built = self.factors.coarse.build(a.row_offsets(), &self.cols, &self.scaling.values, 0.25);
+            let built =
+                self.factors.coarse.build(a.row_offsets(), &self.cols, &self.scaling.values, strength);
             best[4] = best[4].min(t.elapsed().as_secs_f64());
             if built {
                 let k = &mut self.krylov;
@@ -708,11 +711,9 @@ impl LinearSolver {
                     {
                         self.factors.coarse_mode = params.coarse_correction;
                         // with room (n_c varies from step to step), so that warm steps do not allocate
-                        let (c, n_c) = (&mut self.krylov.c, self.factors.coarse.len());
-                        if c.capacity() < n_c {
-                            c.reserve_exact(n_c + n_c / 2 - c.len());
-                        }
-                        c.resize(n_c, 0.0);
+                        let n_c = self.factors.coarse.len();
+                        clear_with_room(&mut self.krylov.c, n_c);
+                        self.krylov.c.resize(n_c, 0.0);
                     }
                 }
                 bicgstab(

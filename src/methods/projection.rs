@@ -226,6 +226,17 @@ pub enum CoarseCorrectionParam {
     CoarseFirst,
 }
 
+impl From<CoarseCorrectionParam> for CoarseCorrection {
+    fn from(c: CoarseCorrectionParam) -> Self {
+        match c {
+            CoarseCorrectionParam::Off => CoarseCorrection::Off,
+            CoarseCorrectionParam::Additive => CoarseCorrection::Additive,
+            CoarseCorrectionParam::FineFirst => CoarseCorrection::FineFirst,
+            CoarseCorrectionParam::CoarseFirst => CoarseCorrection::CoarseFirst,
+        }
+    }
+}
+
 /// Projection-method parameters; defaults are docs/method.md §11.1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -1249,12 +1260,7 @@ impl Projection {
             reuse_preconditioner: reuse,
             ilu_blocks: self.params.ilu_blocks,
             ilu_modified: self.params.ilu_modified,
-            coarse_correction: match self.params.coarse_correction {
-                CoarseCorrectionParam::Off => CoarseCorrection::Off,
-                CoarseCorrectionParam::Additive => CoarseCorrection::Additive,
-                CoarseCorrectionParam::FineFirst => CoarseCorrection::FineFirst,
-                CoarseCorrectionParam::CoarseFirst => CoarseCorrection::CoarseFirst,
-            },
+            coarse_correction: self.params.coarse_correction.into(),
             coarse_strength: self.params.coarse_strength,
         };
         self.solver.set_parallel(sys.threads > 1);
