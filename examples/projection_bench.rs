@@ -1,6 +1,7 @@
 //! Projection-step timing: dam break B (closed tank) at M particles with ISPH, CISPH2 or ISPH_R (α = 0),
 //! `steps` steps at the method's paper time step, then the last pressure system solved `reps` more times
-//! from the previous pressure. Prints the phase split per step and the solver's cost per solve.
+//! from the previous pressure (reps = 0: the phase split only). Prints the phase split per step and the
+//! solver's cost per solve.
 //!
 //! cargo run --release --example projection_bench -- [method=cisph2] [M=7200] [steps=20] [threads=2]
 //! [reps=5]
@@ -174,6 +175,10 @@ fn run(method: &str, m: usize, steps: u64, threads: usize, reps: usize) {
     }
     if let Ok(order) = std::env::var("ORDER") {
         reorder_trial(a, b, &x0, unknowns, &sys.particles.pos, &sys.particles.kind, &order);
+    }
+    if reps == 0 {
+        // the phase split only (the solver kernels and re-solves need reps ≥ 1)
+        return;
     }
     let mut solver = LinearSolver::new();
     solver.set_parallel(threads > 1);

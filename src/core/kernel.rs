@@ -84,6 +84,42 @@ impl CubicSpline {
         }
     }
 
+    /// [`Self::w`] with both pieces evaluated and one selected, so that a loop over lanes vectorises:
+    /// the same bits as `w` for every r ≥ 0.
+    #[inline(always)]
+    pub fn w_select(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        let inner = self.alpha_d * (2.0 / 3.0 - q * q + 0.5 * q * q * q);
+        let t = 2.0 - q;
+        let outer = self.alpha_d * (t * t * t / 6.0);
+        if q < 1.0 {
+            inner
+        } else if q < 2.0 {
+            outer
+        } else {
+            0.0
+        }
+    }
+
+    /// [`Self::grad_factor`] with both pieces evaluated and one selected (the outer piece's division by q
+    /// is not selected at q = 0), so that a loop over lanes vectorises: the same bits as `grad_factor` for
+    /// every r ≥ 0.
+    #[inline(always)]
+    pub fn grad_factor_select(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        let c = self.alpha_d * self.inv_h * self.inv_h;
+        let inner = c * (-2.0 + 1.5 * q);
+        let t = 2.0 - q;
+        let outer = -0.5 * c * t * t / q;
+        if q < 1.0 {
+            inner
+        } else if q < 2.0 {
+            outer
+        } else {
+            0.0
+        }
+    }
+
     /// W(r) and (∂W/∂r)/r together, without data-dependent branches (both pieces are
     /// evaluated and one is selected), for pair loops. Requires r > 0 or returns the r → 0
     /// limits; zero beyond 2h.
@@ -189,5 +225,23 @@ mod tests {
             assert!((f - k.grad_factor(r)).abs() < 1e-9 * k.grad_factor(1e-9).abs(), "f at r = {r}");
         }
         assert_eq!(k.dw_dr(2.0 * k.h + 1e-9), 0.0);
+    }
+
+    #[test]
+    fn select_forms_are_the_branched_forms_bit_for_bit() {
+        // r = 0 (i itself in a list), both piece boundaries, beyond the support, and 10 000 points between
+        let k = CubicSpline::new(0.0125);
+        let mut rs = vec![0.0, k.h, 2.0 * k.h, 3.0 * k.h, f64::MIN_POSITIVE];
+        rs.extend((0..10_000).map(|t| (t as f64 + 0.5) * 2.2 * k.h / 10_000.0));
+        // the neighbouring doubles of each boundary (positive, so ±1 on the bits)
+        rs.extend(
+            [k.h, 2.0 * k.h]
+                .iter()
+                .flat_map(|&b| [f64::from_bits(b.to_bits() - 1), f64::from_bits(b.to_bits() + 1)]),
+        );
+        for r in rs {
+            assert_eq!(k.w_select(r).to_bits(), k.w(r).to_bits(), "w at r = {r:e}");
+            assert_eq!(k.grad_factor_select(r).to_bits(), k.grad_factor(r).to_bits(), "F at r = {r:e}");
+        }
     }
 }

@@ -13,6 +13,7 @@ pub mod method;
 pub mod mls;
 pub mod neighbours;
 pub mod operators;
+pub mod pair_loops;
 pub mod particles;
 pub mod probes;
 pub mod rng;

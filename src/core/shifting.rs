@@ -7,7 +7,9 @@
 
 use super::kernel::CubicSpline;
 use super::neighbours::NeighbourList;
+use super::pair_loops::for_each_pair;
 use super::particles::Kind;
+use super::simd::Simd;
 
 /// What one shift reads besides the particles.
 #[derive(Debug, Clone, Copy)]
@@ -56,13 +58,13 @@ pub fn lind_shift(
     let mut near_surface = free_surface[i];
     // R = 0 (the default): t = 1 exactly, so ∇C is the plain sum and W is not needed
     let anti = params.tensile_r != 0.0;
-    for &j in nbrs.of(i) {
-        let j = j as usize;
+    // the kernel factors a batch of neighbours at a time (pair_loops.rs), the sums in list order
+    let mut stopped = false;
+    let kern = |r: f64| kernel.w_and_grad_factor(r);
+    for_each_pair(Simd::best(), xi, pos, nbrs.of(i), kern, |j, r, w, f| {
         if j == i {
-            continue;
+            return true;
         }
-        let r = [xi[0] - pos[j][0], xi[1] - pos[j][1]];
-        let (w, f) = kernel.w_and_grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
         let g = [vol[j] * f * r[0], vol[j] * f * r[1]];
         gn[0] += g[0];
         gn[1] += g[1];
@@ -75,7 +77,8 @@ pub fn lind_shift(
         if kind[j] == Kind::Fluid {
             if free_surface[j] && !params.surface_along {
                 // no shift next to the surface: the rest of the sums is not needed
-                return ([0.0; 2], [0.0; 2]);
+                stopped = true;
+                return false;
             }
             near_surface |= free_surface[j];
             for c in 0..2 {
@@ -84,6 +87,10 @@ pub fn lind_shift(
                 gu[c][1] += du * g[1];
             }
         }
+        true
+    });
+    if stopped {
+        return ([0.0; 2], [0.0; 2]);
     }
     if !anti {
         gc = gn;

@@ -34,8 +34,10 @@ use crate::core::linear_solver::{
     SolverParams,
 };
 use crate::core::operators::MaGradient;
+use crate::core::pair_loops::{for_each_pair, summation_density, ViscousSum};
 use crate::core::particles::{Kind, Particles};
 use crate::core::shifting::{lind_shift, ShiftParams};
+use crate::core::simd::Simd;
 use crate::core::system::{StepError, System};
 
 /// Form of the pressure equation (19) (§15 Q1).
@@ -765,16 +767,8 @@ impl Projection {
     fn summation_density(sys: &System, out: &mut [f64]) {
         let p = &sys.particles;
         let k = sys.kernel;
-        let one = |i: usize| -> f64 {
-            let xi = p.pos[i];
-            let mut r = p.mass[i] * k.w(0.0);
-            for &j in sys.nbrs.of(i) {
-                let j = j as usize;
-                let (dx, dy) = (xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]);
-                r += p.mass[j] * k.w((dx * dx + dy * dy).sqrt());
-            }
-            r
-        };
+        let simd = Simd::best();
+        let one = |i: usize| summation_density(i, &p.pos, &p.mass, k, sys.nbrs.of(i), simd);
         if sys.threads > 1 {
             out.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, o)| *o = one(i));
         } else {
@@ -838,24 +832,14 @@ impl Projection {
             let k = sys.kernel;
             let nbrs = &sys.nbrs;
             let coef = &self.visc_coef;
+            // Σ_j 2 m_j ν/ρ0 (r·∇W)/(r² + η²) u_ij, with r·∇W = F r²
+            let sum = ViscousSum { pos: &p.pos, vel: &p.vel, coef, kernel: k, eta2 };
+            let simd = Simd::best();
             let visc_of = |i: usize| -> [f64; 2] {
                 if nu == 0.0 {
                     return [0.0; 2];
                 }
-                let xi = p.pos[i];
-                let ui = p.vel[i];
-                let mut a = [0.0; 2];
-                for &j in nbrs.of(i) {
-                    let j = j as usize;
-                    let r = [xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]];
-                    let r2 = r[0] * r[0] + r[1] * r[1];
-                    let f = k.grad_factor(r2.sqrt());
-                    // 2 m_j ν/ρ0 (r·∇W)/(r² + η²) u_ij, with r·∇W = F r²
-                    let c = coef[j] * f * r2 / (r2 + eta2);
-                    a[0] += c * (ui[0] - p.vel[j][0]);
-                    a[1] += c * (ui[1] - p.vel[j][1]);
-                }
-                a
+                sum.at(i, nbrs.of(i), simd)
             };
             if sys.threads > 1 {
                 self.visc.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, v)| *v = visc_of(i));
@@ -1034,15 +1018,14 @@ impl Projection {
                 if p.kind[i] != Kind::Fluid || fs[i] {
                     return 0.0;
                 }
-                let xi = p.pos[i];
                 let mut d = 0.0;
-                for &j in nbrs.of(i) {
-                    let j = j as usize;
-                    let r = [xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]];
-                    let f = k.grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
+                // the kernel factors a batch of neighbours at a time (pair_loops.rs), the sum in list order
+                let kern = |r: f64| (0.0, k.grad_factor_select(r));
+                for_each_pair(Simd::best(), p.pos[i], &p.pos, nbrs.of(i), kern, |j, r, _, f| {
                     let uij = [u_star[i][0] - u_star[j][0], u_star[i][1] - u_star[j][1]];
                     d += p.mass[j] * f * (uij[0] * r[0] + uij[1] * r[1]);
-                }
+                    true
+                });
                 -d / rho0
             };
             if sys.threads > 1 {
@@ -1457,6 +1440,7 @@ impl Projection {
                 let c = 2.0 * beta * (pr[i] - det0 / det) / rho0;
                 [c * kk[0], c * kk[1]]
             };
+            let simd = Simd::best();
             let grad_form = |i: usize, pr: &[f64]| -> [f64; 2] {
                 if form == PressureGradient::Ma2007 {
                     let g = ma.gradient(i, pr);
@@ -1466,13 +1450,12 @@ impl Projection {
                 let pi = pr[i];
                 let mut a = [0.0; 2];
                 let mut mm = [0.0; 3];
-                for &j in nbrs.of(i) {
-                    let j = j as usize;
+                // the kernel factors a batch of neighbours at a time (pair_loops.rs), the sums in list order
+                let kern = |r: f64| (0.0, k.grad_factor_select(r));
+                for_each_pair(simd, xi, &p.pos, nbrs.of(i), kern, |j, r, _, f| {
                     if !incl[j] {
-                        continue;
+                        return true;
                     }
-                    let r = [xi[0] - p.pos[j][0], xi[1] - p.pos[j][1]];
-                    let f = k.grad_factor((r[0] * r[0] + r[1] * r[1]).sqrt());
                     let w = match form {
                         PressureGradient::SphDifference | PressureGradient::Corrected => {
                             vol[j] * (pr[j] - pi) / rho0
@@ -1487,7 +1470,8 @@ impl Projection {
                         mm[1] += v * r[0] * r[1];
                         mm[2] += v * r[1] * r[1];
                     }
-                }
+                    true
+                });
                 if form == PressureGradient::Corrected {
                     let det = mm[0] * mm[2] - mm[1] * mm[1];
                     if det > 0.01 {

@@ -11,6 +11,8 @@ pub mod rankine;
 
 use crate::core::kernel::CubicSpline;
 use crate::core::neighbours::NeighbourList;
+use crate::core::pair_loops::for_each_pair;
+use crate::core::simd::Simd;
 
 pub use corrected::{Cisph1Gradient, CorrectedOptions, Normaliser};
 pub use rankine::{CentreTerm, RankineOperator, RankineOptions};
@@ -73,21 +75,21 @@ impl<'a> SphOperator<'a> {
     /// Call `g` for every included neighbour j of i with r_ij < 2h.
     #[inline]
     pub(crate) fn for_each_pair(&self, i: usize, mut g: impl FnMut(Pair)) {
-        let xi = self.pos[i];
         let support2 = self.kernel.support() * self.kernel.support();
-        for &j in self.nbrs.of(i) {
-            let ju = j as usize;
+        let k = self.kernel;
+        // the kernel factors a batch of neighbours at a time (pair_loops.rs), the pairs in list order
+        let kern = |r: f64| (0.0, k.grad_factor_select(r));
+        for_each_pair(Simd::best(), self.pos[i], self.pos, self.nbrs.of(i), kern, |ju, rij, _, f| {
             if !self.include[ju] {
-                continue;
+                return true;
             }
-            let rij = [xi[0] - self.pos[ju][0], xi[1] - self.pos[ju][1]];
             let r2 = rij[0] * rij[0] + rij[1] * rij[1];
             if r2 >= support2 {
-                continue;
+                return true;
             }
-            let vf = self.vol[ju] * self.kernel.grad_factor(r2.sqrt());
-            g(Pair { j, rij, r2, vf });
-        }
+            g(Pair { j: ju as u32, rij, r2, vf: self.vol[ju] * f });
+            true
+        });
     }
 
     /// The Laplacian of `f` at particle i (units of f per m²) with the chosen discretisation.
