@@ -92,13 +92,7 @@ impl CubicSpline {
         let inner = self.alpha_d * (2.0 / 3.0 - q * q + 0.5 * q * q * q);
         let t = 2.0 - q;
         let outer = self.alpha_d * (t * t * t / 6.0);
-        if q < 1.0 {
-            inner
-        } else if q < 2.0 {
-            outer
-        } else {
-            0.0
-        }
+        select_piece(q, inner, outer)
     }
 
     /// [`Self::grad_factor`] with both pieces evaluated and one selected (the outer piece's division by q
@@ -111,13 +105,7 @@ impl CubicSpline {
         let inner = c * (-2.0 + 1.5 * q);
         let t = 2.0 - q;
         let outer = -0.5 * c * t * t / q;
-        if q < 1.0 {
-            inner
-        } else if q < 2.0 {
-            outer
-        } else {
-            0.0
-        }
+        select_piece(q, inner, outer)
     }
 
     /// W(r) and (∂W/∂r)/r together, without data-dependent branches (both pieces are
@@ -144,6 +132,19 @@ impl CubicSpline {
         let r = (rij[0] * rij[0] + rij[1] * rij[1]).sqrt();
         let f = self.grad_factor(r);
         [f * rij[0], f * rij[1]]
+    }
+}
+
+/// The cubic spline's piece at q = r/h: `inner` for q < 1, `outer` for 1 ≤ q < 2, 0 beyond (a select, not
+/// a branch, when both pieces are already computed).
+#[inline(always)]
+fn select_piece(q: f64, inner: f64, outer: f64) -> f64 {
+    if q < 1.0 {
+        inner
+    } else if q < 2.0 {
+        outer
+    } else {
+        0.0
     }
 }
 

@@ -5,8 +5,9 @@
 //! sum has the bits of the plain scalar loop over the list, in every vector build (the builds differ only
 //! in how wide the lane loops run; Rust does not contract a·b + c into an FMA).
 //!
-//! Used by the projection step's hot loops (the viscous term of the prediction, the summation density).
-//! Imports core only.
+//! Used by the projection step's hot loops: the viscous term of the prediction ([`ViscousSum`], which keeps
+//! its division in the lanes too), ρ* ([`summation_density`]) and, through [`for_each_pair`], ∇·u*, the SPH
+//! Laplacian rows, the pressure gradient and the shift. Imports core only.
 
 use super::kernel::CubicSpline;
 use super::simd::Simd;
@@ -88,41 +89,18 @@ pub fn summation_density(
     list: &[u32],
     simd: Simd,
 ) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    if simd != Simd::Portable && simd.available() {
-        // SAFETY: the processor has AVX2 and FMA (checked just above)
-        return unsafe { density_avx2(i, pos, mass, kernel, list) };
-    }
-    let _ = simd;
-    density_lanes(i, pos, mass, kernel, list)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn density_avx2(i: usize, pos: &[[f64; 2]], mass: &[f64], kernel: CubicSpline, list: &[u32]) -> f64 {
-    density_lanes(i, pos, mass, kernel, list)
-}
-
-#[inline(always)]
-fn density_lanes(i: usize, pos: &[[f64; 2]], mass: &[f64], k: CubicSpline, list: &[u32]) -> f64 {
-    let xi = pos[i];
-    let mut rho = mass[i] * k.w(0.0);
-    for chunk in list.chunks(BATCH) {
-        let (mut r2, mut mj) = ([0.0; BATCH], [0.0; BATCH]);
-        for (t, &j) in chunk.iter().enumerate() {
-            let j = j as usize;
-            let (dx, dy) = (xi[0] - pos[j][0], xi[1] - pos[j][1]);
-            r2[t] = dx * dx + dy * dy;
-            mj[t] = mass[j];
-        }
-        let mut term = [0.0; BATCH];
-        for t in 0..BATCH {
-            term[t] = mj[t] * k.w_select(r2[t].sqrt());
-        }
-        for &v in &term[..chunk.len()] {
-            rho += v;
-        }
-    }
+    let mut rho = mass[i] * kernel.w(0.0);
+    for_each_pair(
+        simd,
+        pos[i],
+        pos,
+        list,
+        |r| (kernel.w_select(r), 0.0),
+        |j, _, w, _| {
+            rho += mass[j] * w;
+            true
+        },
+    );
     rho
 }
 
