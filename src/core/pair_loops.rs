@@ -12,8 +12,9 @@
 use super::kernel::CubicSpline;
 use super::simd::Simd;
 
-/// Neighbours per batch. Lanes past the end of a list hold r² = 0 and a zero weight, which give finite
-/// zero terms (W(0) and F(0) are finite), and are not accumulated.
+/// Neighbours per batch. Lanes past the end of a list hold r = 0 (and, in the viscous sum, a zero
+/// coefficient): their kernel factors are finite (the selected piece at q = 0 is the inner one) and they
+/// are never accumulated.
 const BATCH: usize = 16;
 
 /// What the viscous sum reads.
