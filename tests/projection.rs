@@ -308,7 +308,10 @@ fn still_tank_stays_at_rest_cisph2_corrected_with_the_gradient_term() {
 /// equation every method diverges within 50–1400 steps (the kernel-sum ρ* of the layers below the surface
 /// is 6–30 % short of ρ0, and with `initial_sum` a √α growth remains); with `alpha_ref: initial_sum` and
 /// `density_correction: position` they still move (ISPH 20.8 s, CISPH1 22.4 s, CISPH2 21.0 s of largest
-/// displacement over 2 s with the other defaults; docs/experiments.md).
+/// displacement over 2 s with the other defaults; docs/experiments.md). With the water-level wall rules and
+/// the gradient term, over both wall layouts and the dummy rows, ISPH moves 3.5–8.1 s and CISPH1 0.21 s at
+/// best, steadily in time (`experiments/still_tank_isph_cisph1.yaml`; docs/experiments.md, "ISPH and
+/// CISPH1 on the still tank: every option").
 #[test]
 #[ignore = "fails: the still tank moves with the default gradient (sph_difference: ISPH leaves at step 1018, CISPH1 1880, CISPH2 1353) as with sph_symmetric (issue 5)"]
 fn still_tank_stays_at_rest() {
