@@ -5,7 +5,8 @@
 # (`p_left_100mm`, as in the dam break) and from the fluid at the wall (`p_left_100mm_fluid`, a Shepard
 # average; WCSPH's dry wall particles keep stale densities, docs/experiments.md), and the left-wall
 # run-up; free-surface and pressure snapshots over the ninth period. Summary per pressure column: peak
-# pressure, impacts, impact period (in forcing periods) and mean impact peak (docs/experiments.md).
+# pressure, impacts, impact period (in forcing periods), mean impact peak and mean impact hump (impacts are
+# found in a moving average over 0.05 T, `impact_smoothing`; docs/experiments.md).
 # Cost: long. WCSPH at its paper step (dt~ 0.000313, 433 302 steps), measured 2026-12-14 at one thread
 # per job: 707 s at M = 2880, 967 s at 4500, 1714 s at 6480 (docs/experiments.md); at M = 2880 on
 # 2026-12-18 beside a second job, 819 s wall (723 CPU s). ISPH and CISPH2 (dt~ 0.008, 16 953 steps) took
@@ -63,3 +64,4 @@ figures:
   - {kind: metric_vs_parameter, metric: p_left_100mm_impact_period, x: particles, log_y: false, name: impact_period_vs_m}
   - {kind: metric_vs_parameter, metric: p_left_100mm_impact_peak_mean, x: particles, log_y: false, name: impact_peak_vs_m}
   - {kind: metric_vs_parameter, metric: p_left_100mm_fluid_impact_peak_mean, x: particles, log_y: false, name: impact_peak_fluid_vs_m}
+  - {kind: metric_vs_parameter, metric: p_left_100mm_fluid_impact_hump_mean, x: particles, log_y: false, name: impact_hump_fluid_vs_m}

@@ -26,3 +26,5 @@ figures:
   - {kind: time_history, probe: p_left_100mm_fluid, name: fig23_p100_fluid_by_m}
   - {kind: time_history, probe: p_left_100mm_fluid, y_range: [-1.0, 4.0], name: fig23_p100_fluid_by_m_zoom}
   - {kind: time_history, probe: p_left_50mm, name: fig23_p50_by_m}
+  - {kind: metric_vs_parameter, metric: p_left_100mm_fluid_impact_period, x: particles, log_y: false, name: impact_period_fluid_vs_m}
+  - {kind: metric_vs_parameter, metric: p_left_100mm_fluid_impact_hump_mean, x: particles, log_y: false, name: impact_hump_fluid_vs_m}

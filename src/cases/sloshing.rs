@@ -434,6 +434,11 @@ pub struct SloshingViolentParams {
     /// An impact is an excursion of p − p_static above this fraction of its typical peak: the median over
     /// the forcing periods of each period's largest excess ([`median_period_peak`]).
     pub impact_threshold: f64,
+    /// Width, in forcing periods, of the centred moving average ([`moving_average`]) through which impacts
+    /// are found and their typical peak is taken: a spike of a step or two then neither counts as an
+    /// impact nor raises the threshold over the humps. Each impact's peak is still read from the raw
+    /// signal. 0: the raw signal (the rule before 2026-12-22).
+    pub impact_smoothing: f64,
     /// h/s.
     pub h_over_s: f64,
     /// Rows of dummy particles.
@@ -465,6 +470,7 @@ impl Default for SloshingViolentParams {
             ],
             impact_skip_periods: 2.0,
             impact_threshold: 0.5,
+            impact_smoothing: 0.05,
             h_over_s: 1.8,
             dummy_layers: 2,
             wall_offset: WallOffset::Auto,
@@ -482,11 +488,15 @@ pub struct SloshingViolent {
     pub params: SloshingViolentParams,
 }
 
-/// Impacts found in a pressure history by [`impacts`].
+/// Impacts found in a pressure history by [`impacts`] or [`impacts_smoothed`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Impacts {
-    /// Time (t~) and value of the maximum of each impact.
+    /// Time (t~) of each impact, where the signal it was found in is largest, and the raw signal's
+    /// largest value in the impact.
     pub peaks: Vec<(f64, f64)>,
+    /// The largest value of the signal it was found in, per impact (the raw signal for [`impacts`], so
+    /// then the same as the peak).
+    pub humps: Vec<f64>,
 }
 
 impl Impacts {
@@ -498,40 +508,94 @@ impl Impacts {
         }
     }
 
-    /// Mean of the impact maxima, NaN without impacts.
+    /// Mean of the impact maxima of the raw signal, NaN without impacts.
     pub fn mean_peak(&self) -> f64 {
-        if self.peaks.is_empty() {
-            f64::NAN
-        } else {
-            self.peaks.iter().map(|p| p.1).sum::<f64>() / self.peaks.len() as f64
-        }
+        mean(self.peaks.iter().map(|p| p.1))
+    }
+
+    /// Mean of the impact maxima of the signal they were found in, NaN without impacts.
+    pub fn mean_hump(&self) -> f64 {
+        mean(self.humps.iter().copied())
     }
 }
 
-/// The median over the forcing periods [t0 + kT, t0 + (k + 1)T) that hold samples of the largest finite
-/// q in each: a typical impact's height, which one spike (a single bad sample, a failing run's last
-/// steps) does not move, unlike the maximum over the run. NaN without finite samples from `t0` on.
+fn mean(v: impl ExactSizeIterator<Item = f64>) -> f64 {
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else {
+        v.sum::<f64>() / n as f64
+    }
+}
+
+/// Centred moving average of `q` sampled at increasing times `t`: each sample becomes the mean of the
+/// finite samples within `width`/2 of it (NaN where there are none). `width` ≤ 0 returns `q` as it is.
+/// O(n): the window's ends only move forward.
+pub fn moving_average(t: &[f64], q: &[f64], width: f64) -> Vec<f64> {
+    assert_eq!(t.len(), q.len(), "time and signal differ in length");
+    if !(width > 0.0) {
+        return q.to_vec();
+    }
+    let half = 0.5 * width;
+    let (mut lo, mut hi) = (0usize, 0usize);
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    let mut out = Vec::with_capacity(q.len());
+    for k in 0..t.len() {
+        while hi < t.len() && t[hi] <= t[k] + half {
+            if q[hi].is_finite() {
+                sum += q[hi];
+                count += 1;
+            }
+            hi += 1;
+        }
+        while t[lo] < t[k] - half {
+            if q[lo].is_finite() {
+                sum -= q[lo];
+                count -= 1;
+            }
+            lo += 1;
+        }
+        // start the running sum afresh whenever the window empties, so its rounding does not carry on
+        if count == 0 {
+            sum = 0.0;
+        }
+        out.push(if count > 0 { sum / count as f64 } else { f64::NAN });
+    }
+    out
+}
+
+/// The median over the forcing periods [t0 + kT, t0 + (k + 1)T) of the largest finite q in each: a
+/// typical impact's height, which one spike (a single bad sample, a failing run's last steps) does not
+/// move, unlike the maximum over the run. Only periods whose finite samples span at least half a period
+/// count, so that the run's last sample alone (at t0 + nT) or a failing run's last few steps are not a
+/// period. NaN without such a period.
 pub fn median_period_peak(t: &[f64], q: &[f64], t0: f64, period: f64) -> f64 {
     assert_eq!(t.len(), q.len(), "time and signal differ in length");
     assert!(period > 0.0, "period must be positive");
     let mut maxima: Vec<f64> = Vec::new();
-    let mut current: Option<(i64, f64)> = None;
+    // (window, first time, last time, largest q)
+    let mut current: Option<(i64, f64, f64, f64)> = None;
+    let mut close = |c: (i64, f64, f64, f64)| {
+        if c.2 - c.1 >= 0.5 * period {
+            maxima.push(c.3);
+        }
+    };
     for (&tk, &qk) in t.iter().zip(q) {
         if tk < t0 || !qk.is_finite() {
             continue;
         }
         let window = ((tk - t0) / period).floor() as i64;
         current = match current {
-            Some((w, m)) if w == window => Some((w, m.max(qk))),
-            Some((_, m)) => {
-                maxima.push(m);
-                Some((window, qk))
+            Some((w, first, _, m)) if w == window => Some((w, first, tk, m.max(qk))),
+            Some(c) => {
+                close(c);
+                Some((window, tk, tk, qk))
             }
-            None => Some((window, qk)),
+            None => Some((window, tk, tk, qk)),
         };
     }
-    if let Some((_, m)) = current {
-        maxima.push(m);
+    if let Some(c) = current {
+        close(c);
     }
     if maxima.is_empty() {
         return f64::NAN;
@@ -548,32 +612,56 @@ pub fn median_period_peak(t: &[f64], q: &[f64], t0: f64, period: f64) -> f64 {
 /// Impacts in the excess pressure `q` (signal minus its static value) sampled at `t`, from `t0` on: the
 /// maximal runs of samples with q > `level` (none unless `level` > 0), where runs closer than `merge_gap`
 /// are one impact (noise dipping under the level inside one impact); each impact is reported at its
-/// largest sample.
+/// largest sample. [`impacts_smoothed`] with the raw signal as its own smoothing.
 pub fn impacts(t: &[f64], q: &[f64], t0: f64, level: f64, merge_gap: f64) -> Impacts {
+    impacts_smoothed(t, q, q, t0, level, merge_gap, 0.0)
+}
+
+/// Impacts found in `smooth` (a smoothing of the raw excess pressure `q`, both sampled at `t`) from `t0`
+/// on: the maximal runs of samples with smooth > `level` (none unless `level` > 0), runs closer than
+/// `merge_gap` being one impact. Each impact is placed where `smooth` is largest in it, with that value
+/// as its hump, and its peak is the largest raw q from `reach` before its first sample to `reach` after
+/// its last (half the smoothing width: the raw samples that went into the run).
+pub fn impacts_smoothed(
+    t: &[f64],
+    q: &[f64],
+    smooth: &[f64],
+    t0: f64,
+    level: f64,
+    merge_gap: f64,
+    reach: f64,
+) -> Impacts {
     assert_eq!(t.len(), q.len(), "time and signal differ in length");
+    assert_eq!(t.len(), smooth.len(), "time and smoothed signal differ in length");
     let k0 = t.iter().position(|&x| x >= t0).unwrap_or(t.len());
-    let mut peaks: Vec<(f64, f64)> = Vec::new();
-    if !(level > 0.0) {
-        return Impacts { peaks };
-    }
-    let mut last_above: Option<usize> = None;
-    for k in k0..t.len() {
-        if !(q[k] > level) {
-            continue;
-        }
-        // the same impact: the run goes on (the previous sample was above) or resumes within the gap
-        let same = last_above.is_some_and(|j| j + 1 == k || t[k] - t[j] <= merge_gap);
-        match peaks.last_mut() {
-            Some(p) if same => {
-                if q[k] > p.1 {
-                    *p = (t[k], q[k]);
-                }
+    // (first sample, last sample, sample of the largest smooth) of each impact
+    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+    if level > 0.0 {
+        for k in k0..t.len() {
+            if !(smooth[k] > level) {
+                continue;
             }
-            _ => peaks.push((t[k], q[k])),
+            match runs.last_mut() {
+                // the same impact: the run goes on (the previous sample was above) or resumes within the gap
+                Some(r) if r.1 + 1 == k || t[k] - t[r.1] <= merge_gap => {
+                    r.1 = k;
+                    if smooth[k] > smooth[r.2] {
+                        r.2 = k;
+                    }
+                }
+                _ => runs.push((k, k, k)),
+            }
         }
-        last_above = Some(k);
     }
-    Impacts { peaks }
+    let mut out = Impacts { peaks: Vec::with_capacity(runs.len()), humps: Vec::with_capacity(runs.len()) };
+    for (first, last, top) in runs {
+        let lo = t.partition_point(|&x| x < t[first] - reach);
+        let hi = t.partition_point(|&x| x <= t[last] + reach);
+        let peak = q[lo..hi].iter().copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max);
+        out.peaks.push((t[top], peak));
+        out.humps.push(smooth[top]);
+    }
+    out
 }
 
 impl SloshingViolent {
@@ -627,7 +715,10 @@ impl Case for SloshingViolent {
             ("g", q.g),
         ])?;
         check_non_negative(&[("a0", q.a0)])?;
-        check_non_negative(&[("impact_skip_periods", q.impact_skip_periods)])?;
+        check_non_negative(&[
+            ("impact_skip_periods", q.impact_skip_periods),
+            ("impact_smoothing", q.impact_smoothing),
+        ])?;
         for (k, s) in q.sensors.iter().enumerate() {
             if !(s.height >= 0.0 && s.height <= q.tank_height) {
                 return Err(CaseError::Invalid {
@@ -687,11 +778,12 @@ impl Case for SloshingViolent {
     /// Per sensor column `<name>` (the wall particles' pressure, and `<name>_fluid`, the fluid's):
     /// `<name>_peak` (largest p/(ρ0 g d) over the run), and over
     /// t~ ≥ `impact_skip_periods`·T~, with q = p/(ρ0 g d) − (d − y_sensor)/d the excess over the
-    /// still hydrostatic value: `<name>_impacts` (runs of q above `impact_threshold` times the median over
-    /// the forcing periods of each period's largest q, [`median_period_peak`], merged when closer than
-    /// T~/4, [`impacts`]), `<name>_impact_period` (mean
-    /// interval between successive impacts, in forcing periods), `<name>_impact_peak_mean` (mean
-    /// p/(ρ0 g d) at the impact maxima).
+    /// still hydrostatic value and q̄ its moving average over `impact_smoothing`·T~ ([`moving_average`]):
+    /// `<name>_impacts` (runs of q̄ above `impact_threshold` times the median over the forcing periods of
+    /// each period's largest q̄, [`median_period_peak`], merged when closer than T~/4,
+    /// [`impacts_smoothed`]), `<name>_impact_period` (mean interval between successive impacts, in forcing
+    /// periods), `<name>_impact_peak_mean` (mean p/(ρ0 g d) at the impacts' raw maxima) and
+    /// `<name>_impact_hump_mean` (the same at the maxima of q̄).
     fn metrics(&self, series: &Series) -> Vec<Metric> {
         let q = &self.params;
         let tt = self.period_tilde();
@@ -703,12 +795,16 @@ impl Case for SloshingViolent {
                 out.push((format!("{name}_peak"), peak));
                 let p_static = (q.depth - s.height).max(0.0) / q.depth;
                 let excess: Vec<f64> = p.iter().map(|v| v - p_static).collect();
+                let width = q.impact_smoothing * tt;
+                let smooth = moving_average(&series.t_tilde, &excess, width);
                 let t0 = q.impact_skip_periods * tt;
-                let level = q.impact_threshold * median_period_peak(&series.t_tilde, &excess, t0, tt);
-                let imp = impacts(&series.t_tilde, &excess, t0, level, 0.25 * tt);
+                let level = q.impact_threshold * median_period_peak(&series.t_tilde, &smooth, t0, tt);
+                let imp =
+                    impacts_smoothed(&series.t_tilde, &excess, &smooth, t0, level, 0.25 * tt, 0.5 * width);
                 out.push((format!("{name}_impacts"), imp.peaks.len() as f64));
                 out.push((format!("{name}_impact_period"), imp.period() / tt));
                 out.push((format!("{name}_impact_peak_mean"), imp.mean_peak() + p_static));
+                out.push((format!("{name}_impact_hump_mean"), imp.mean_hump() + p_static));
             }
         }
         out
@@ -904,8 +1000,93 @@ mod tests {
         assert_eq!(imp.peaks.len(), 10, "{:?}", imp.peaks);
         assert!((imp.period() - 1.0).abs() < 1e-9);
         // the median of an even count of periods is the mean of the middle two; NaN without samples
-        assert_eq!(median_period_peak(&[0.0, 1.0, 2.0, 3.0], &[1.0, 3.0, 2.0, 8.0], 0.0, 1.0), 2.5);
+        let t4: Vec<f64> = (0..40).map(|k| k as f64 * 0.1).collect();
+        let q4: Vec<f64> = t4.iter().map(|&t| [1.0, 3.0, 2.0, 8.0][t as usize] * (t - t.floor())).collect();
+        assert!((median_period_peak(&t4, &q4, 0.0, 1.0) - 2.5 * 0.9).abs() < 1e-12);
         assert!(median_period_peak(&[0.0, 1.0], &[1.0, 2.0], 5.0, 1.0).is_nan());
+        // a period whose samples span less than half of it does not count: the run's last sample alone
+        // at t0 + nT (here 20, below every period's largest), or a failing run's last steps
+        let mut t5 = t4.clone();
+        let mut q5 = q4.clone();
+        t5.push(4.0);
+        q5.push(20.0);
+        assert_eq!(median_period_peak(&t5, &q5, 0.0, 1.0), median_period_peak(&t4, &q4, 0.0, 1.0));
+        t5.extend([4.1, 4.2, 4.3, 4.4]);
+        q5.extend([0.0; 4]);
+        assert_eq!(median_period_peak(&t5, &q5, 0.0, 1.0), median_period_peak(&t4, &q4, 0.0, 1.0));
+        // one sample more, and it spans half a period
+        t5.push(4.5);
+        q5.push(0.0);
+        assert!((median_period_peak(&t5, &q5, 0.0, 1.0) - 2.7).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_moving_average_is_exact_on_a_line_and_skips_missing_samples() {
+        let t: Vec<f64> = (0..=100).map(|k| k as f64 * 0.01).collect();
+        // a line: the centred mean over a symmetric window (5 samples each side; no sample on its edge,
+        // where rounding would decide) is the value itself, away from the ends
+        let q: Vec<f64> = t.iter().map(|&t| 3.0 * t - 1.0).collect();
+        let m = moving_average(&t, &q, 0.105);
+        for k in 5..=95 {
+            assert!((m[k] - q[k]).abs() < 1e-12, "t = {}: {} vs {}", t[k], m[k], q[k]);
+        }
+        // at the ends the window is one-sided: the mean of the first 6 samples
+        assert!((m[0] - (0..6).map(|k| q[k]).sum::<f64>() / 6.0).abs() < 1e-12);
+        // width 0 leaves the signal as it is
+        assert_eq!(moving_average(&t, &q, 0.0), q);
+        // NaN samples are left out of the means; a window of NaN alone gives NaN
+        let mut g = vec![2.0; t.len()];
+        g[50] = f64::NAN;
+        g[51] = f64::NAN;
+        let mg = moving_average(&t, &g, 0.1);
+        assert!(mg.iter().all(|&v| v == 2.0), "{mg:?}");
+        let mut h = vec![f64::NAN; t.len()];
+        h[0] = 1.0;
+        let mh = moving_average(&t, &h, 0.02);
+        assert_eq!((mh[0], mh[1]), (1.0, 1.0));
+        assert!(mh[2].is_nan() && mh[100].is_nan());
+    }
+
+    /// Humps of height 1 once a unit period, six of them carrying a one-sample spike of 8 and the
+    /// periods between carrying one-sample spikes of 3: on the raw signal the spikes set the threshold
+    /// (half the median of the periods' maxima, here 4) and only the spiked humps count; through the
+    /// moving average each hump is one impact, its peak the raw spike where it has one.
+    #[test]
+    fn impacts_through_the_moving_average_are_the_humps_not_the_spikes() {
+        let dt = 0.002;
+        let t: Vec<f64> = (0..=5000).map(|k| k as f64 * dt).collect();
+        let spiked = [0, 1, 2, 4, 5, 7];
+        let mut q: Vec<f64> = t
+            .iter()
+            .map(|&t| (0..10).map(|k| (-(t - (k as f64 + 0.3)).powi(2) / 0.002).exp()).sum())
+            .collect();
+        for k in 0..10 {
+            if spiked.contains(&k) {
+                q[((k as f64 + 0.3) / dt).round() as usize] = 8.0;
+            }
+            q[((k as f64 + 0.8) / dt).round() as usize] = 3.0;
+        }
+        let raw_level = 0.5 * median_period_peak(&t, &q, 0.0, 1.0);
+        assert_eq!(raw_level, 4.0);
+        let raw = impacts(&t, &q, 0.0, raw_level, 0.25);
+        assert_eq!(raw.peaks.len(), spiked.len(), "{:?}", raw.peaks);
+        assert!((raw.period() - 7.0 / 5.0).abs() < 1e-9, "{}", raw.period());
+
+        let width = 0.05;
+        let smooth = moving_average(&t, &q, width);
+        let level = 0.5 * median_period_peak(&t, &smooth, 0.0, 1.0);
+        assert!(level > 0.4 && level < 0.6, "{level}");
+        let imp = impacts_smoothed(&t, &q, &smooth, 0.0, level, 0.25, 0.5 * width);
+        assert_eq!(imp.peaks.len(), 10, "{:?}", imp.peaks);
+        assert!((imp.period() - 1.0).abs() < 1e-9, "{}", imp.period());
+        for (k, (&(tk, peak), &hump)) in imp.peaks.iter().zip(&imp.humps).enumerate() {
+            assert!((tk - (k as f64 + 0.3)).abs() < 1e-9, "{k}: {tk}");
+            assert_eq!(peak, if spiked.contains(&k) { 8.0 } else { 1.0 }, "{k}");
+            assert!(hump > 0.9 && hump < 1.2, "{k}: {hump}");
+        }
+        assert!((imp.mean_peak() - (6.0 * 8.0 + 4.0) / 10.0).abs() < 1e-12);
+        // the raw rule is the smoothed one with the signal as its own smoothing
+        assert_eq!(impacts_smoothed(&t, &q, &q, 0.0, raw_level, 0.25, 0.0), raw);
     }
 
     #[test]
