@@ -7,34 +7,34 @@
 # run-up; free-surface and pressure snapshots over the ninth period. Summary per pressure column: peak
 # pressure, impacts, impact period (in forcing periods), mean impact peak and mean impact hump (impacts are
 # found in a moving average over 0.05 T, `impact_smoothing`; docs/experiments.md).
-# Cost: long. WCSPH at its paper step (dt~ 0.000313, 433 302 steps), measured 2026-12-14 at one thread
-# per job: 707 s at M = 2880, 967 s at 4500, 1714 s at 6480 (docs/experiments.md); at M = 2880 on
-# 2026-12-18 beside a second job, 819 s wall (723 CPU s). ISPH and CISPH2 (dt~ 0.008, 16 953 steps) took
-# 684 and 707 CPU s at M = 2880, the second solve of α included. Run on a cluster or pick the particle
-# counts with a method entry's `axes`.
+# Cost: long. CPU s per job, one thread, measured 2026-12-22 (session 24) on this 2-core machine, two jobs at a
+# time: see docs/experiments.md, "The violent tank with every method at every M". Run it on a cluster
+# (`isphr-batch slurm`) or pick the particle counts with a method entry's `axes`.
 name: sloshing_violent
-description: violent sway sloshing, a0 = 0.05 m, T = 1.5 s, 10 periods, WCSPH/ISPH/CISPH2 × M = 2880…8820
+description: violent sway sloshing, a0 = 0.05 m, T = 1.5 s, 10 periods, WCSPH/ISPH/CISPH2/ISPH_R × M = 2880…8820
 case:
   name: sloshing_violent
-# ISPH and CISPH2 with the paper's α = 0.1 (`initial_sum`, `position`), the water-level wall rules and the
-# particle-scale gradient term of the small sloshing, and p = 0 on walls that only spray touches
-# (`spray_walls_zero`); none of the last three is in the paper. All three projection methods at dt~ = 0.008
-# (§12.5; the paper's ISPH/CISPH2 step elsewhere is 0.002, 4× the cost). Without the density term (α = 0)
-# the fluid in the bottom-left corner lifts off the bed after one period and CISPH2 leaves the tank at
-# t~ = 14.9; with α = 0.1 but without the spray rule it lasts to t~ = 52.2 (ISPH 18.1), both ending on a
-# solve that does not converge; ISPH with rtol 1e-8 goes on to t~ = 38.5, where one spray particle beside
-# the wall gives its wall particles 1e6 ρgL. With all of it ISPH and CISPH2 run the 10 periods at
-# M = 2880 (ISPH also at 4500); CISPH2 at M = 4500 leaves the tank at t~ = 12.9, and at dt~ = 0.002 (M = 2880) at 65.7
-# (docs/experiments.md, "α = 0.1 with the gradient term"). ISPH_R also gets `wall_min_normal_moment: 0.1`
-# (not in the paper): a wall particle that sees its wall and only a few fluid particles far off it gets
-# p = 0 instead of an ill-conditioned Neumann row. Without it ISPH_R leaves at t~ = 18.9; with it at
-# t~ = 45.8, from a pressure spike inside the fluid (docs/experiments.md, "A wall row that sees almost no
-# fluid").
+# Each method with the one setting of this project that runs the 10 periods at every M (session 24). Beyond
+# the paper (README, "The keys beyond the paper"):
+# - ISPH and CISPH2: the paper's α = 0.1 (`initial_sum`, `position`), the water-level wall rules [A], the
+#   particle-scale gradient term [B] and p = 0 on walls that only spray touches [spray]. Without the
+#   density term (α = 0) the fluid in the bottom-left corner lifts off the bed after one period.
+# - CISPH2 also: the MPS collision model at 1.0 s [C] and `wall_min_normal_moment: 0.1` [W] (a wall particle
+#   that sees its wall and only a few fluid particles gets p = 0 instead of an ill-conditioned Neumann row).
+#   Without [W] it leaves the tank at M = 4500 (t~ 18.03); without either, at every M (2880 at 9.24 periods,
+#   the others within 4).
+# - ISPH_R: α = 0, [A], θ = 2, [spray], [W], [C], `fallback_isph_rows` [F] (a step whose Rankine system
+#   does not solve is solved with ISPH's rows; the summary's `row_fallback_steps` counts them) and Lind et
+#   al.'s particle shifting [S]. Without [S] it fails at M = 6480 and 8820 (6.0 and 6.8 periods); without
+#   [C, F], within the first 2.1 periods at every M.
+# docs/experiments.md has each of these measured ("α = 0.1 with the gradient term", "A wall row that sees
+# almost no fluid", "A collision model for ISPH_R", "ISPH's rows where ISPH_R's do not solve", "CISPH2 in
+# the violent tank with the wall-moment rule", "ISPH_R in the violent tank with shifting").
 methods:
   - {name: wcsph, axes: {dt: [0.000313]}}
   - {name: isph, params: {alpha: 0.1, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0, spray_walls_zero: true}}
-  - {name: cisph2, params: {alpha: 0.1, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0, spray_walls_zero: true}}
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0, spray_walls_zero: true, wall_min_normal_moment: 0.1}}
+  - {name: cisph2, params: {alpha: 0.1, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0, spray_walls_zero: true, collision_distance: 1.0, wall_min_normal_moment: 0.1}}
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0, spray_walls_zero: true, wall_min_normal_moment: 0.1, collision_distance: 1.0, fallback_isph_rows: true, shifting: lind2012}}
 axes:
   particles: [2880, 4500, 6480, 8820]
   dt: [0.008]

@@ -1,11 +1,8 @@
 # Violent sway sloshing (docs/method.md §12.5) at M = 2880, one complete set for Figs. 21–23: SPH (WCSPH),
-# ISPH, CISPH2 and ISPH_R, each run the 10 periods. The keys are those of experiments/sloshing_violent.yaml,
-# with two additions that are not in the paper (docs/experiments.md): the MPS particle collision model at
-# 1.0 s for CISPH2 and ISPH_R (`collision_distance`; without it CISPH2 stops at 9.24 periods and ISPH_R at
-# 1.1), and for ISPH_R `fallback_isph_rows` (a step whose pressure system does not solve is solved with
-# ISPH's rows; the summary's `row_fallback_steps` counts them; "ISPH's rows where ISPH_R's do not solve").
-# ISPH runs the 10 periods without either. Cost: about 4100 CPU s in all, one thread per job (session 16,
-# two jobs at a time on two cores: WCSPH 828, ISPH 1219, CISPH2 1143, ISPH_R 957).
+# ISPH, CISPH2 and ISPH_R with the keys of experiments/sloshing_violent.yaml (its comments say which are not
+# in the paper and why), each run the 10 periods. The jobs are that file's jobs at M = 2880, with the same
+# ids. CPU s, one thread per job, two jobs at a time on two cores (session 24, 2026-12-22): WCSPH 538,
+# ISPH 605, CISPH2 582, ISPH_R 410.
 name: sloshing_violent_m2880
 description: violent sway sloshing at M = 2880, 10 periods, WCSPH / ISPH / CISPH2 / ISPH_R, one complete set for Figs. 21–23
 case:
@@ -14,8 +11,8 @@ case:
 methods:
   - {name: wcsph, axes: {dt: [0.000313]}}
   - {name: isph, params: {alpha: 0.1, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0, spray_walls_zero: true}}
-  - {name: cisph2, params: {alpha: 0.1, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0, spray_walls_zero: true, collision_distance: 1.0}}
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0, spray_walls_zero: true, wall_min_normal_moment: 0.1, collision_distance: 1.0, fallback_isph_rows: true}}
+  - {name: cisph2, params: {alpha: 0.1, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0, spray_walls_zero: true, collision_distance: 1.0, wall_min_normal_moment: 0.1}}
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0, spray_walls_zero: true, wall_min_normal_moment: 0.1, collision_distance: 1.0, fallback_isph_rows: true, shifting: lind2012}}
 axes:
   dt: [0.008]
 outputs:
