@@ -1,7 +1,8 @@
 //! Error and smoothness measures for time series (docs/method.md §13): the sloshing elevation error
-//! E_rη, the pressure-convergence error E_rp, and a roughness (high-pass RMS) of pressure histories.
-//! All inputs are plain slices sampled on a common, uniform time grid; results are dimensionless
-//! (E_rη, E_rp) or in the units of the signal (roughness).
+//! E_rη, the pressure-convergence error E_rp, a roughness (high-pass RMS) of pressure histories, and a
+//! centred moving average on any time grid.
+//! Inputs are plain slices sampled on a common time grid, uniform except for the moving average; results
+//! are dimensionless (E_rη, E_rp) or in the units of the signal (roughness, moving average).
 
 /// Sloshing elevation error E_rη = (1/N_t) Σ_i |η_i − η_i^a| / d (mean absolute, method.md §13,
 /// §15 Q9), with η, η^a (m) on the same N_t output times and d the still depth (m). Panics on empty or
@@ -80,6 +81,43 @@ pub fn roughness(t: &[f64], signal: &[f64], window: f64) -> Option<Roughness> {
     }
     let used = signal.len() - 2 * m;
     Some(Roughness { rms: (sum2 / used as f64).sqrt(), window_samples: nw, samples_used: used })
+}
+
+/// Centred moving average of `q` sampled at increasing times `t`: each sample becomes the mean of the
+/// finite samples within `width`/2 of it (NaN where there are none). `width` ≤ 0 returns `q` as it is.
+/// O(n): the window's ends only move forward. Unlike the box filter of [`roughness`] it needs no uniform
+/// sampling and keeps the ends (with a one-sided window); used to find the violent sloshing's impacts.
+pub fn moving_average(t: &[f64], q: &[f64], width: f64) -> Vec<f64> {
+    assert_eq!(t.len(), q.len(), "time and signal differ in length");
+    if !(width > 0.0) {
+        return q.to_vec();
+    }
+    let half = 0.5 * width;
+    let (mut lo, mut hi) = (0usize, 0usize);
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    let mut out = Vec::with_capacity(q.len());
+    for k in 0..t.len() {
+        while hi < t.len() && t[hi] <= t[k] + half {
+            if q[hi].is_finite() {
+                sum += q[hi];
+                count += 1;
+            }
+            hi += 1;
+        }
+        while t[lo] < t[k] - half {
+            if q[lo].is_finite() {
+                sum -= q[lo];
+                count -= 1;
+            }
+            lo += 1;
+        }
+        // start the running sum afresh whenever the window empties, so its rounding does not carry on
+        if count == 0 {
+            sum = 0.0;
+        }
+        out.push(if count > 0 { sum / count as f64 } else { f64::NAN });
+    }
+    out
 }
 
 #[cfg(test)]
@@ -164,5 +202,32 @@ mod tests {
     fn uneven_sampling_is_rejected() {
         let t = vec![0.0, 0.1, 0.2, 0.35, 0.4];
         roughness(&t, &[0.0; 5], 0.2);
+    }
+
+    #[test]
+    fn the_moving_average_is_exact_on_a_line_and_skips_missing_samples() {
+        let t: Vec<f64> = (0..=100).map(|k| k as f64 * 0.01).collect();
+        // a line: the centred mean over a symmetric window (5 samples each side; no sample on its edge,
+        // where rounding would decide) is the value itself, away from the ends
+        let q: Vec<f64> = t.iter().map(|&t| 3.0 * t - 1.0).collect();
+        let m = moving_average(&t, &q, 0.105);
+        for k in 5..=95 {
+            assert!((m[k] - q[k]).abs() < 1e-12, "t = {}: {} vs {}", t[k], m[k], q[k]);
+        }
+        // at the ends the window is one-sided: the mean of the first 6 samples
+        assert!((m[0] - (0..6).map(|k| q[k]).sum::<f64>() / 6.0).abs() < 1e-12);
+        // width 0 leaves the signal as it is
+        assert_eq!(moving_average(&t, &q, 0.0), q);
+        // NaN samples are left out of the means; a window of NaN alone gives NaN
+        let mut g = vec![2.0; t.len()];
+        g[50] = f64::NAN;
+        g[51] = f64::NAN;
+        let mg = moving_average(&t, &g, 0.1);
+        assert!(mg.iter().all(|&v| v == 2.0), "{mg:?}");
+        let mut h = vec![f64::NAN; t.len()];
+        h[0] = 1.0;
+        let mh = moving_average(&t, &h, 0.02);
+        assert_eq!((mh[0], mh[1]), (1.0, 1.0));
+        assert!(mh[2].is_nan() && mh[100].is_nan());
     }
 }

@@ -10,7 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::error_measures::elevation_error;
+use super::error_measures::{elevation_error, moving_average};
 use super::sloshing_analytic::{SloshingAnalytic, DEFAULT_SLOSHING_MODES};
 use super::tank::{set_hydrostatic_pressure, FluidBlock, Tank, TankLayout, WallOffset};
 use super::{lattice_for, Case, CaseError, CaseSetup, Metric, Overlay};
@@ -528,42 +528,6 @@ fn mean(v: impl ExactSizeIterator<Item = f64>) -> f64 {
     }
 }
 
-/// Centred moving average of `q` sampled at increasing times `t`: each sample becomes the mean of the
-/// finite samples within `width`/2 of it (NaN where there are none). `width` ≤ 0 returns `q` as it is.
-/// O(n): the window's ends only move forward.
-pub fn moving_average(t: &[f64], q: &[f64], width: f64) -> Vec<f64> {
-    assert_eq!(t.len(), q.len(), "time and signal differ in length");
-    if !(width > 0.0) {
-        return q.to_vec();
-    }
-    let half = 0.5 * width;
-    let (mut lo, mut hi) = (0usize, 0usize);
-    let (mut sum, mut count) = (0.0f64, 0usize);
-    let mut out = Vec::with_capacity(q.len());
-    for k in 0..t.len() {
-        while hi < t.len() && t[hi] <= t[k] + half {
-            if q[hi].is_finite() {
-                sum += q[hi];
-                count += 1;
-            }
-            hi += 1;
-        }
-        while t[lo] < t[k] - half {
-            if q[lo].is_finite() {
-                sum -= q[lo];
-                count -= 1;
-            }
-            lo += 1;
-        }
-        // start the running sum afresh whenever the window empties, so its rounding does not carry on
-        if count == 0 {
-            sum = 0.0;
-        }
-        out.push(if count > 0 { sum / count as f64 } else { f64::NAN });
-    }
-    out
-}
-
 /// The median over the forcing periods [t0 + kT, t0 + (k + 1)T) of the largest finite q in each: a
 /// typical impact's height, which one spike (a single bad sample, a failing run's last steps) does not
 /// move, unlike the maximum over the run. Only periods whose finite samples span at least half a period
@@ -1018,33 +982,6 @@ mod tests {
         t5.push(4.5);
         q5.push(0.0);
         assert!((median_period_peak(&t5, &q5, 0.0, 1.0) - 2.7).abs() < 1e-12);
-    }
-
-    #[test]
-    fn the_moving_average_is_exact_on_a_line_and_skips_missing_samples() {
-        let t: Vec<f64> = (0..=100).map(|k| k as f64 * 0.01).collect();
-        // a line: the centred mean over a symmetric window (5 samples each side; no sample on its edge,
-        // where rounding would decide) is the value itself, away from the ends
-        let q: Vec<f64> = t.iter().map(|&t| 3.0 * t - 1.0).collect();
-        let m = moving_average(&t, &q, 0.105);
-        for k in 5..=95 {
-            assert!((m[k] - q[k]).abs() < 1e-12, "t = {}: {} vs {}", t[k], m[k], q[k]);
-        }
-        // at the ends the window is one-sided: the mean of the first 6 samples
-        assert!((m[0] - (0..6).map(|k| q[k]).sum::<f64>() / 6.0).abs() < 1e-12);
-        // width 0 leaves the signal as it is
-        assert_eq!(moving_average(&t, &q, 0.0), q);
-        // NaN samples are left out of the means; a window of NaN alone gives NaN
-        let mut g = vec![2.0; t.len()];
-        g[50] = f64::NAN;
-        g[51] = f64::NAN;
-        let mg = moving_average(&t, &g, 0.1);
-        assert!(mg.iter().all(|&v| v == 2.0), "{mg:?}");
-        let mut h = vec![f64::NAN; t.len()];
-        h[0] = 1.0;
-        let mh = moving_average(&t, &h, 0.02);
-        assert_eq!((mh[0], mh[1]), (1.0, 1.0));
-        assert!(mh[2].is_nan() && mh[100].is_nan());
     }
 
     /// Humps of height 1 once a unit period, six of them carrying a one-sample spike of 8 and the
