@@ -6,13 +6,13 @@
 # dt~ = 0.000313, ISPH/CISPH2 0.002, ISPH_R 0.008. Walls: each method's preference (lattice for WCSPH,
 # on_wall for the projection methods).
 #
-# Budget: measured 2026-12-18 (`--jobs 2`, 24 jobs): 31 min 21 s wall, 3385 CPU s summed over the jobs
-# (docs/experiments.md, "ISPH and CISPH2 in the small sloshing with the gradient term"). WCSPH above
+# Budget: measured 2026-12-25 (`--jobs 2`, 24 jobs, nothing else running): 17 min 7 s wall, 1843 CPU s
+# summed over the jobs (docs/experiments.md, "ISPH_R's break-up in the small sloshing"). WCSPH above
 # M = 3200 and ISPH / CISPH2 above M = 1800 are left to `sloshing_small_full.yaml` (this matrix at every M;
-# `--out results/sloshing_small` then runs only the missing jobs). The ISPH and CISPH2 jobs at M = 3200,
-# 5000 and 7200 would add about 2 × 2800 CPU s (from their cost per particle-step here).
+# `--out results/sloshing_small` then runs only the missing jobs): those eight jobs cost more than the
+# whole of this file (about 4600 CPU s, docs/experiments.md).
 name: sloshing_small
-description: sway sloshing, a0 = 0.001d, ω/ω1 = 0.8, to t~ = 50, WCSPH/ISPH/CISPH2 × M = 288…7200
+description: sway sloshing, a0 = 0.001d, ω/ω1 = 0.8, to t~ = 50, WCSPH/ISPH/CISPH2/ISPH_R × M = 288…7200
 case:
   name: sloshing_small
   params: {a0_over_d: 0.001, omega_ratio: 0.8, duration: 50.0}
@@ -26,11 +26,13 @@ methods:
   - {name: isph, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0}, axes: {particles: [288, 450, 800, 1250, 1800]}}
   - {name: cisph2, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0}, axes: {particles: [288, 450, 800, 1250, 1800]}}
   # ISPH_R with the corrected gradient, the wall particles at and above the water level at p = 0 and out of
-  # the rows and of the free-surface census, and θ = 2 (none of it in the paper): with the defaults it leaves
-  # the tank like ISPH and CISPH2; with these it runs M = 288 … 5000 to t~ = 50 (7200 fails at t~ = 45) and
-  # its wall column follows theory as closely as the interior (docs/experiments.md, "The wall at the water
-  # level")
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0}}
+  # the rows and of the free-surface census, θ = 2 and Lind et al.'s particle shifting (none of it in the
+  # paper): with the defaults it leaves the tank like ISPH and CISPH2; with these it runs every M to t~ = 50,
+  # and its wall column follows theory as closely as the interior up to M = 5000 (E_rη 1.2–1.8e-4). At
+  # M = 7200 the column breaks up late (7.6e-4). Without the shifting the break-up starts earlier at
+  # M ≥ 3200: a particle of the second row is flagged as surface by the density test (docs/experiments.md,
+  # "The wall at the water level", "ISPH_R's break-up in the small sloshing")
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0, shifting: lind2012}}
 axes:
   particles: [288, 450, 800, 1250, 1800, 3200, 5000, 7200]
 outputs:

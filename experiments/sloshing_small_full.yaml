@@ -19,7 +19,8 @@ methods:
   # ISPH and CISPH2 as in sloshing_small.yaml (water-level wall rules, `gradient_stabilisation: 1`)
   - {name: isph, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0}}
   - {name: cisph2, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, gradient_stabilisation: 1.0}}
-  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0}}
+  # ISPH_R as in sloshing_small.yaml (water-level wall rules, θ = 2, particle shifting)
+  - {name: isph_r, params: {alpha: 0.0, pressure_gradient: corrected, surface_walls: absent, wall_surface: above_fluid, fs_wall_directions: neumann, stabilisation: 2.0, shifting: lind2012}}
 axes:
   particles: [288, 450, 800, 1250, 1800, 3200, 5000, 7200]
 outputs:

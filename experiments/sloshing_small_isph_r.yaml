@@ -4,10 +4,12 @@
 # p = 0 (`wall_surface: above_fluid`) and out of every row (`surface_walls: absent`), and out of the
 # free-surface census (`fs_wall_directions: neumann`), and the particle-scale stabilisation θ = 2, none of
 # it in the paper. With the defaults ISPH_R and CISPH2 leave the tank (the still tank's contact-line climb).
-# The paper's ISPH_R time step, dt~ = 0.008. 1 thread per job: 28, 43, 77, 120, 166, 294 s CPU at
-# M = 288 … 3200 (E_rη 2.9e-4 … 1.4e-4 … 2.9e-4).
+# The paper's ISPH_R time step, dt~ = 0.008. 1 thread per job: 6, 11, 19, 29, 43, 82 s CPU at
+# M = 288 … 3200 (E_rη 2.9e-4 … 1.4e-4 … 2.9e-4; measured 2026-12-25).
+# This is sloshing_small.yaml's ISPH_R before it took particle shifting: the comparison for it
+# (docs/experiments.md, "ISPH_R's break-up in the small sloshing"; with shifting 1.8e-4 … 1.2e-4).
 name: sloshing_small_isph_r
-description: sway sloshing, ISPH_R (corrected gradient, walls at the water level at p = 0 and out of rows and census), M = 288…3200
+description: sway sloshing, ISPH_R (corrected gradient, walls at the water level at p = 0 and out of rows and census, θ = 2, no shifting), M = 288…3200
 case:
   name: sloshing_small
   params: {a0_over_d: 0.001, omega_ratio: 0.8, duration: 50.0}

@@ -206,6 +206,38 @@ fn sloshing_wall_column_follows_theory_with_the_water_level_wall_at_zero() {
     assert!(wall0 >= 3.0 * quarter0, "the earlier rule no longer shows the sinking wall column");
 }
 
+/// The ISPH_R job of `experiments/sloshing_small.yaml` at M = 288, read from the file (its resolved case and
+/// method parameters, wall rules, θ = 2 and particle shifting), run over the file's whole duration t~ = 50 at
+/// its dt~: it finishes, and its wall-column error is below the paper's headline level 10^−3.4, which is
+/// what the file's headline tables rest on. Measured 2026-12-25: E_rη 1.81e-4 at the wall column, 1.27e-4
+/// at the quarter column (docs/experiments.md, "ISPH_R's break-up in the small sloshing").
+#[test]
+fn sloshing_small_experiment_isph_r_reaches_the_headline_level_at_m288() {
+    use isphr::experiment::{registry, spec};
+    let exp = spec::parse(include_str!("../experiments/sloshing_small.yaml"), "sloshing_small.yaml").unwrap();
+    let job = exp
+        .jobs
+        .iter()
+        .find(|j| {
+            j.method == "isph_r" && j.case_params.get("particles").and_then(|v| v.as_u64()) == Some(288)
+        })
+        .expect("an ISPH_R job at M = 288");
+    let (case, mut method) =
+        registry::case_and_method(&job.case, job.case_params.clone(), &job.method, &job.method_params)
+            .unwrap_or_else(|e| panic!("{}: {}", e.path, e.message));
+    let setup = case.setup().unwrap();
+    let (_, out) = run_case(&setup, method.as_mut(), job.dt_tilde, job.t_end, 1, 1);
+    assert!(out.error.is_none(), "{:?}", out.error);
+    let m = case.metrics(&out.series);
+    let get = |k: &str| m.iter().find(|x| x.0 == k).unwrap().1;
+    let (wall, quarter) = (get("e_r_eta"), get("e_r_eta_quarter"));
+    eprintln!(
+        "sloshing_small.yaml, ISPH_R at M = 288 to t~ = {}: E_rη wall {wall:.3e}, quarter {quarter:.3e}",
+        job.t_end
+    );
+    assert!(wall < 10f64.powf(-3.4), "E_rη = {wall}");
+}
+
 /// `weak_row_ratio` (docs/experiments.md, "A Rankine row that does not hold its own pressure"): a Rankine
 /// row whose off-diagonal entries outweigh its diagonal by more than the bound is replaced by ISPH's row
 /// (20a) with ISPH's right-hand side. A bound below every row's ratio swaps every inner row, so after one
