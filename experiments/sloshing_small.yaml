@@ -10,7 +10,7 @@
 # summed over the jobs (docs/experiments.md, "ISPH_R's break-up in the small sloshing"). WCSPH above
 # M = 3200 and ISPH / CISPH2 above M = 1800 are left to `sloshing_small_full.yaml` (this matrix at every M;
 # `--out results/sloshing_small` then runs only the missing jobs): those eight jobs cost more than the
-# whole of this file (about 4600 CPU s, docs/experiments.md).
+# whole of this file, 31 min 18 s wall and 3281 CPU s (2026-12-25, `--jobs 2`).
 name: sloshing_small
 description: sway sloshing, a0 = 0.001d, ω/ω1 = 0.8, to t~ = 50, WCSPH/ISPH/CISPH2/ISPH_R × M = 288…7200
 case:
